@@ -1,0 +1,127 @@
+//! Rigid-body parameters and the presets shipped in `data/bodies/`.
+//!
+//! A body is given by its mass, length, diameter, volume and the signed distance between the
+//! centre of volume and the centre of mass (the paper's σ in eq 7). The inertias default to those of
+//! a uniform solid cylinder (model.md §3, [INF]) and can be overridden.
+
+use serde::{Deserialize, Serialize};
+
+/// Presets embedded from `data/bodies/*.toml`, by name.
+pub const PRESETS: &[(&str, &str)] = &[
+    ("mk84", include_str!("../data/bodies/mk84.toml")),
+    (
+        "mk84-sri-1-12",
+        include_str!("../data/bodies/mk84-sri-1-12.toml"),
+    ),
+];
+
+/// Body parameters as written in a preset file or an inline `[body]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    /// Preset name, for the record.
+    #[serde(default)]
+    pub name: String,
+    /// One-line description, for the record.
+    #[serde(default)]
+    pub description: String,
+    pub mass_kg: f64,
+    pub length_m: f64,
+    pub diameter_m: f64,
+    /// Displaced volume Π (eq 6).
+    pub volume_m3: f64,
+    /// σ of eq 7: distance from the centre of volume to the centre of mass, positive when that
+    /// direction is the body axis e (tail → nose), i.e. centre of mass ahead of centre of volume.
+    #[serde(default)]
+    pub cm_cv_offset_m: f64,
+    /// J1, moment of inertia about the major axis; default m d²/8.
+    #[serde(default)]
+    pub axial_inertia_kgm2: Option<f64>,
+    /// J2 = J3, transverse moment of inertia about the centre of mass; default m (L²/12 + d²/16).
+    #[serde(default)]
+    pub transverse_inertia_kgm2: Option<f64>,
+}
+
+/// Error looking up a body preset.
+#[derive(Debug, thiserror::Error)]
+pub enum BodyError {
+    #[error("unknown body preset `{name}` (known presets: {known})")]
+    UnknownPreset { name: String, known: String },
+    #[error("body preset `{name}` does not parse: {message}")]
+    BadPreset { name: String, message: String },
+}
+
+impl BodySpec {
+    /// The preset of that name from `data/bodies/`.
+    pub fn preset(name: &str) -> Result<BodySpec, BodyError> {
+        let text = PRESETS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, t)| *t)
+            .ok_or_else(|| BodyError::UnknownPreset {
+                name: name.to_string(),
+                known: PRESETS
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        toml::from_str(text).map_err(|e| BodyError::BadPreset {
+            name: name.to_string(),
+            message: e.to_string(),
+        })
+    }
+
+    /// J1 (kg m²): the given value or the uniform-cylinder m d²/8.
+    pub fn axial_inertia(&self) -> f64 {
+        self.axial_inertia_kgm2
+            .unwrap_or(self.mass_kg * self.diameter_m * self.diameter_m / 8.0)
+    }
+
+    /// J2 = J3 (kg m²): the given value or the uniform-cylinder m (L²/12 + d²/16).
+    pub fn transverse_inertia(&self) -> f64 {
+        self.transverse_inertia_kgm2.unwrap_or(
+            self.mass_kg
+                * (self.length_m * self.length_m / 12.0 + self.diameter_m * self.diameter_m / 16.0),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mk84_preset_has_the_d0_inertias() {
+        let b = BodySpec::preset("mk84").unwrap();
+        assert_eq!(b.mass_kg, 925.0);
+        // model.md §3: J1 = 24.25, J2 = 841.42 kg m² (computed, not rounded).
+        assert!(
+            (b.axial_inertia() - 24.2546).abs() < 1e-3,
+            "{}",
+            b.axial_inertia()
+        );
+        assert!(
+            (b.transverse_inertia() - 841.42).abs() < 0.01,
+            "{}",
+            b.transverse_inertia()
+        );
+    }
+
+    #[test]
+    fn sri_preset_is_the_full_scale_body_scaled_by_one_twelfth() {
+        let full = BodySpec::preset("mk84").unwrap();
+        let model = BodySpec::preset("mk84-sri-1-12").unwrap();
+        let k: f64 = 12.0;
+        assert!((model.length_m * k / full.length_m - 1.0).abs() < 1e-12);
+        assert!((model.diameter_m * k / full.diameter_m - 1.0).abs() < 1e-12);
+        assert!((model.mass_kg * k.powi(3) / full.mass_kg - 1.0).abs() < 1e-12);
+        assert!((model.volume_m3 * k.powi(3) / full.volume_m3 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unknown_preset_names_the_known_ones() {
+        let e = BodySpec::preset("mk82").unwrap_err().to_string();
+        assert!(e.contains("mk84") && e.contains("mk82"), "{e}");
+    }
+}

@@ -1,0 +1,543 @@
+//! Pipeline configuration: the TOML schema, D0 defaults, and validation with key paths.
+//!
+//! A pipeline file is parsed with unknown keys rejected, then every number is checked against its
+//! documented range before any work starts (`docs/config.md` lists the checks). Errors name the
+//! file, the key path (`cases[2].slope_sigma`), the value and the allowed range.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::body::BodySpec;
+use crate::integrate::{IntegratorSettings, Method, StopSettings};
+use crate::model::ModelSwitches;
+use crate::stats::StatsOptions;
+
+/// The pipeline embedded in the binary: the paper's four cases.
+pub const DEFAULT_PIPELINE_TOML: &str = include_str!("../pipelines/wave-effect-paper.toml");
+/// Where the embedded pipeline says it comes from.
+pub const DEFAULT_PIPELINE_NAME: &str = "pipelines/wave-effect-paper.toml (embedded)";
+
+/// Largest number of slope intervals or Monte Carlo members per case.
+pub const MAX_MEMBERS_PER_CASE: u32 = 10_000_000;
+/// Largest number of requested depths.
+pub const MAX_DEPTHS: usize = 10_000;
+
+fn d_s_max() -> f64 {
+    5.0
+}
+fn d_intervals() -> u32 {
+    100
+}
+fn d_true() -> bool {
+    true
+}
+fn d_decimation() -> u32 {
+    1
+}
+fn d_chunk() -> u64 {
+    4 * 1024 * 1024
+}
+
+/// `[body]`: a preset from `data/bodies/` with optional overrides of any field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct BodyConfig {
+    /// Preset name (default `mk84`).
+    #[serde(default)]
+    pub preset: Option<String>,
+    pub mass_kg: Option<f64>,
+    pub length_m: Option<f64>,
+    pub diameter_m: Option<f64>,
+    pub volume_m3: Option<f64>,
+    pub cm_cv_offset_m: Option<f64>,
+    pub axial_inertia_kgm2: Option<f64>,
+    pub transverse_inertia_kgm2: Option<f64>,
+}
+
+/// `[ensemble]`: slope sampling defaults shared by the cases.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnsembleConfig {
+    /// Upper end of the scaled-slope grid, s_max (paper: 5).
+    #[serde(default = "d_s_max")]
+    pub s_max: f64,
+    /// Number of slope intervals I (paper: 100) ⇒ I + 1 members.
+    #[serde(default = "d_intervals")]
+    pub intervals: u32,
+    /// Fixed azimuth of the slope's steepest ascent (deg).
+    #[serde(default)]
+    pub azimuth_deg: f64,
+    /// Monte Carlo only: draw each member's azimuth uniformly on [0, 360) deg.
+    #[serde(default)]
+    pub random_azimuth: bool,
+}
+
+impl Default for EnsembleConfig {
+    fn default() -> Self {
+        toml::from_str("").expect("defaults")
+    }
+}
+
+/// One `[[cases]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseConfig {
+    pub name: String,
+    /// V (m/s).
+    pub impact_speed_mps: f64,
+    /// n of the slope PDF (eq 4).
+    pub peakedness_n: f64,
+    /// σ, the slope scale (tan μ = σ s).
+    pub slope_sigma: f64,
+    /// Override of `ensemble.intervals`.
+    #[serde(default)]
+    pub intervals: Option<u32>,
+    /// Override of `ensemble.s_max`.
+    #[serde(default)]
+    pub s_max: Option<f64>,
+    /// When set, the case is a seeded Monte Carlo ensemble of this many members.
+    #[serde(default)]
+    pub monte_carlo_members: Option<u32>,
+    /// Override of the pipeline seed for this case.
+    #[serde(default)]
+    pub seed: Option<u64>,
+}
+
+/// Which members go to MCAP.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(untagged)]
+pub enum MemberSelection {
+    /// Every member (`"all"`).
+    #[default]
+    All,
+    /// Only these member indices.
+    List(Vec<u32>),
+}
+
+impl MemberSelection {
+    pub fn includes(&self, member: u32) -> bool {
+        match self {
+            MemberSelection::All => true,
+            MemberSelection::List(v) => v.contains(&member),
+        }
+    }
+}
+
+/// MCAP chunk compression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum McapCompression {
+    #[default]
+    Zstd,
+    Lz4,
+    None,
+}
+
+/// `[outputs.mcap]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct McapOutput {
+    #[serde(default = "d_true")]
+    pub enabled: bool,
+    /// `"all"` or a list of member indices.
+    #[serde(default, deserialize_with = "de_member_selection")]
+    pub members: MemberSelection,
+    /// Keep one integrator step in this many (1 = full rate).
+    #[serde(default = "d_decimation")]
+    pub decimation: u32,
+    #[serde(default)]
+    pub compression: McapCompression,
+    /// Target uncompressed chunk size (bytes).
+    #[serde(default = "d_chunk")]
+    pub chunk_size_bytes: u64,
+}
+
+fn de_member_selection<'de, D: serde::Deserializer<'de>>(d: D) -> Result<MemberSelection, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Raw {
+        Word(String),
+        List(Vec<u32>),
+    }
+    match Raw::deserialize(d)? {
+        Raw::Word(w) if w == "all" => Ok(MemberSelection::All),
+        Raw::Word(w) => Err(serde::de::Error::custom(format!(
+            "expected \"all\" or a list of member indices, found \"{w}\""
+        ))),
+        Raw::List(v) => Ok(MemberSelection::List(v)),
+    }
+}
+
+impl Default for McapOutput {
+    fn default() -> Self {
+        toml::from_str("").expect("defaults")
+    }
+}
+
+/// `[outputs]`: which sinks run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputsConfig {
+    /// `drift/`, `stats/`, `members/` Parquet datasets.
+    #[serde(default = "d_true")]
+    pub parquet: bool,
+    /// `report.md` against the paper's tables.
+    #[serde(default = "d_true")]
+    pub report: bool,
+    /// PNG and SVG figures.
+    #[serde(default = "d_true")]
+    pub figures: bool,
+    #[serde(default)]
+    pub mcap: McapOutput,
+}
+
+impl Default for OutputsConfig {
+    fn default() -> Self {
+        toml::from_str("").expect("defaults")
+    }
+}
+
+/// A pipeline file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineFile {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Seed of every random stream (Monte Carlo slopes, bootstrap).
+    #[serde(default)]
+    pub seed: u64,
+    /// Requested depths H (m), strictly increasing.
+    pub depths_m: Vec<f64>,
+    #[serde(default)]
+    pub body: BodyConfig,
+    #[serde(default)]
+    pub model: ModelSwitches,
+    #[serde(default)]
+    pub integrator: IntegratorSettings,
+    #[serde(default)]
+    pub stopping: StopSettings,
+    #[serde(default)]
+    pub ensemble: EnsembleConfig,
+    #[serde(default)]
+    pub statistics: StatsOptions,
+    pub cases: Vec<CaseConfig>,
+    #[serde(default)]
+    pub outputs: OutputsConfig,
+}
+
+/// How a case's members are sampled.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case", tag = "mode")]
+pub enum Sampling {
+    /// The paper's grid s_i = s_max i / I, I + 1 members.
+    Quadrature { intervals: u32, s_max: f64 },
+    /// Seeded Monte Carlo draws.
+    MonteCarlo { members: u32, seed: u64 },
+}
+
+/// A case with every default resolved.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Case {
+    pub name: String,
+    pub impact_speed_mps: f64,
+    pub peakedness_n: f64,
+    pub slope_sigma: f64,
+    pub sampling: Sampling,
+    pub azimuth_rad: f64,
+    pub random_azimuth: bool,
+}
+
+impl Case {
+    /// Number of members the case integrates.
+    pub fn member_count(&self) -> u32 {
+        match self.sampling {
+            Sampling::Quadrature { intervals, .. } => intervals + 1,
+            Sampling::MonteCarlo { members, .. } => members,
+        }
+    }
+}
+
+/// A validated pipeline: what every later stage reads.
+#[derive(Debug, Clone)]
+pub struct Pipeline {
+    /// The file as parsed (for metadata).
+    pub file: PipelineFile,
+    /// The TOML text it came from (embedded as an attachment and in metadata).
+    pub source_toml: String,
+    /// Where it came from, for messages.
+    pub source_name: String,
+    pub body: BodySpec,
+    pub cases: Vec<Case>,
+}
+
+/// A configuration error, naming the file, key path, value and allowed range.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{file}: cannot read: {message}")]
+    Read { file: String, message: String },
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}: `{key}` = {value} is out of range: allowed {allowed}")]
+    OutOfRange { file: String, key: String, value: String, allowed: String },
+    #[error("{file}: `{key}`: {message}")]
+    Invalid { file: String, key: String, message: String },
+}
+
+struct Checker<'a> {
+    file: &'a str,
+}
+
+impl Checker<'_> {
+    fn range(&self, key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), ConfigError> {
+        if ok && value.is_finite() {
+            Ok(())
+        } else {
+            Err(ConfigError::OutOfRange {
+                file: self.file.to_string(),
+                key: key.to_string(),
+                value: format!("{value}"),
+                allowed: allowed.to_string(),
+            })
+        }
+    }
+    fn positive(&self, key: &str, v: f64) -> Result<(), ConfigError> {
+        self.range(key, v, v > 0.0, "a finite number > 0")
+    }
+    fn finite(&self, key: &str, v: f64) -> Result<(), ConfigError> {
+        self.range(key, v, true, "a finite number")
+    }
+    fn open_unit(&self, key: &str, v: f64) -> Result<(), ConfigError> {
+        self.range(key, v, v > 0.0 && v < 1.0, "0 < value < 1")
+    }
+    fn invalid(&self, key: &str, message: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid { file: self.file.to_string(), key: key.to_string(), message: message.into() }
+    }
+    fn count(&self, key: &str, v: u64, min: u64, max: u64) -> Result<(), ConfigError> {
+        if v >= min && v <= max {
+            Ok(())
+        } else {
+            Err(ConfigError::OutOfRange {
+                file: self.file.to_string(),
+                key: key.to_string(),
+                value: v.to_string(),
+                allowed: format!("an integer in [{min}, {max}]"),
+            })
+        }
+    }
+}
+
+impl Pipeline {
+    /// Read and validate a pipeline file.
+    pub fn from_path(path: &Path) -> Result<Pipeline, ConfigError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::Read { file: name.clone(), message: e.to_string() })?;
+        Pipeline::from_toml(&text, &name)
+    }
+
+    /// The embedded default pipeline (the paper's four cases).
+    pub fn embedded_default() -> Pipeline {
+        Pipeline::from_toml(DEFAULT_PIPELINE_TOML, DEFAULT_PIPELINE_NAME)
+            .expect("the embedded pipeline is valid (checked by tests)")
+    }
+
+    /// Parse and validate TOML text; `source_name` is used in messages.
+    pub fn from_toml(text: &str, source_name: &str) -> Result<Pipeline, ConfigError> {
+        let file: PipelineFile = toml::from_str(text)
+            .map_err(|e| ConfigError::Parse { file: source_name.to_string(), message: e.to_string() })?;
+        Pipeline::from_file(file, text.to_string(), source_name)
+    }
+
+    /// Validate an already-parsed pipeline.
+    pub fn from_file(file: PipelineFile, source_toml: String, source_name: &str) -> Result<Pipeline, ConfigError> {
+        let c = Checker { file: source_name };
+        if file.name.trim().is_empty()
+            || !file.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+        {
+            return Err(c.invalid("name", "must be non-empty ASCII letters, digits, '-', '_' or '.' (it names the output directory)"));
+        }
+        // Depths.
+        c.count("depths_m (length)", file.depths_m.len() as u64, 1, MAX_DEPTHS as u64)?;
+        for (i, &d) in file.depths_m.iter().enumerate() {
+            c.positive(&format!("depths_m[{i}]"), d)?;
+            if i > 0 && d <= file.depths_m[i - 1] {
+                return Err(ConfigError::OutOfRange {
+                    file: source_name.to_string(),
+                    key: format!("depths_m[{i}]"),
+                    value: format!("{d}"),
+                    allowed: format!("strictly greater than depths_m[{}] = {} (strictly increasing, no duplicates)", i - 1, file.depths_m[i - 1]),
+                });
+            }
+        }
+        let body = resolve_body(&file.body, &c)?;
+        validate_model(&file.model, &c)?;
+        validate_integrator(&file.integrator, &c)?;
+        c.range("stopping.min_speed_mps", file.stopping.min_speed_mps, file.stopping.min_speed_mps >= 0.0, "a finite number >= 0")?;
+        c.positive("stopping.max_time_s", file.stopping.max_time_s)?;
+        c.positive("ensemble.s_max", file.ensemble.s_max)?;
+        c.count("ensemble.intervals", file.ensemble.intervals as u64, 1, MAX_MEMBERS_PER_CASE as u64 - 1)?;
+        c.finite("ensemble.azimuth_deg", file.ensemble.azimuth_deg)?;
+        validate_statistics(&file.statistics, &c)?;
+        let mc = &file.outputs.mcap;
+        c.count("outputs.mcap.decimation", mc.decimation as u64, 1, u32::MAX as u64)?;
+        c.count("outputs.mcap.chunk_size_bytes", mc.chunk_size_bytes, 1024, 1 << 30)?;
+
+        c.count("cases (length)", file.cases.len() as u64, 1, 10_000)?;
+        let mut cases = Vec::with_capacity(file.cases.len());
+        for (i, cc) in file.cases.iter().enumerate() {
+            let k = |f: &str| format!("cases[{i}].{f}");
+            if cc.name.trim().is_empty()
+                || !cc.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+            {
+                return Err(c.invalid(&k("name"), "must be non-empty ASCII letters, digits, '-', '_' or '.' (it names output files)"));
+            }
+            if file.cases[..i].iter().any(|o| o.name == cc.name) {
+                return Err(c.invalid(&k("name"), format!("duplicate case name `{}`", cc.name)));
+            }
+            c.positive(&k("impact_speed_mps"), cc.impact_speed_mps)?;
+            c.range(&k("peakedness_n"), cc.peakedness_n, cc.peakedness_n > 1.0, "a finite number > 1")?;
+            c.positive(&k("slope_sigma"), cc.slope_sigma)?;
+            let sampling = match cc.monte_carlo_members {
+                Some(n) => {
+                    c.count(&k("monte_carlo_members"), n as u64, 1, MAX_MEMBERS_PER_CASE as u64)?;
+                    if cc.intervals.is_some() || cc.s_max.is_some() {
+                        return Err(c.invalid(&k("monte_carlo_members"), "a Monte Carlo case takes no `intervals` or `s_max`"));
+                    }
+                    Sampling::MonteCarlo { members: n, seed: cc.seed.unwrap_or(file.seed) }
+                }
+                None => {
+                    let intervals = cc.intervals.unwrap_or(file.ensemble.intervals);
+                    c.count(&k("intervals"), intervals as u64, 1, MAX_MEMBERS_PER_CASE as u64 - 1)?;
+                    let s_max = cc.s_max.unwrap_or(file.ensemble.s_max);
+                    c.positive(&k("s_max"), s_max)?;
+                    Sampling::Quadrature { intervals, s_max }
+                }
+            };
+            cases.push(Case {
+                name: cc.name.clone(),
+                impact_speed_mps: cc.impact_speed_mps,
+                peakedness_n: cc.peakedness_n,
+                slope_sigma: cc.slope_sigma,
+                sampling,
+                azimuth_rad: file.ensemble.azimuth_deg.to_radians(),
+                random_azimuth: file.ensemble.random_azimuth,
+            });
+        }
+        if let MemberSelection::List(v) = &mc.members {
+            let max = cases.iter().map(|c| c.member_count()).max().unwrap_or(0);
+            if let Some(bad) = v.iter().find(|&&m| m >= max) {
+                return Err(ConfigError::OutOfRange {
+                    file: source_name.to_string(),
+                    key: "outputs.mcap.members".into(),
+                    value: bad.to_string(),
+                    allowed: format!("member indices below {max}"),
+                });
+            }
+        }
+        Ok(Pipeline { file, source_toml, source_name: source_name.to_string(), body, cases })
+    }
+
+    /// Hex SHA-256 of the pipeline text: identifies a run's configuration.
+    pub fn hash(&self) -> String {
+        use sha2::{Digest, Sha256};
+        let digest = Sha256::digest(self.source_toml.as_bytes());
+        digest.iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    pub fn name(&self) -> &str {
+        &self.file.name
+    }
+    pub fn depths_m(&self) -> &[f64] {
+        &self.file.depths_m
+    }
+}
+
+fn resolve_body(b: &BodyConfig, c: &Checker) -> Result<BodySpec, ConfigError> {
+    let preset = b.preset.as_deref().unwrap_or("mk84");
+    let mut spec = BodySpec::preset(preset).map_err(|e| c.invalid("body.preset", e.to_string()))?;
+    let set = |dst: &mut f64, v: Option<f64>| {
+        if let Some(v) = v {
+            *dst = v;
+        }
+    };
+    set(&mut spec.mass_kg, b.mass_kg);
+    set(&mut spec.length_m, b.length_m);
+    set(&mut spec.diameter_m, b.diameter_m);
+    set(&mut spec.volume_m3, b.volume_m3);
+    set(&mut spec.cm_cv_offset_m, b.cm_cv_offset_m);
+    if b.axial_inertia_kgm2.is_some() {
+        spec.axial_inertia_kgm2 = b.axial_inertia_kgm2;
+    }
+    if b.transverse_inertia_kgm2.is_some() {
+        spec.transverse_inertia_kgm2 = b.transverse_inertia_kgm2;
+    }
+    c.positive("body.mass_kg", spec.mass_kg)?;
+    c.positive("body.length_m", spec.length_m)?;
+    c.positive("body.diameter_m", spec.diameter_m)?;
+    c.positive("body.volume_m3", spec.volume_m3)?;
+    c.range(
+        "body.cm_cv_offset_m",
+        spec.cm_cv_offset_m,
+        spec.cm_cv_offset_m.abs() <= spec.length_m / 2.0,
+        "a finite number with |value| <= length_m / 2",
+    )?;
+    c.positive("body.axial_inertia_kgm2", spec.axial_inertia())?;
+    c.positive("body.transverse_inertia_kgm2", spec.transverse_inertia())?;
+    Ok(spec)
+}
+
+fn validate_model(m: &ModelSwitches, c: &Checker) -> Result<(), ConfigError> {
+    c.positive("model.gravity_mps2", m.gravity_mps2)?;
+    c.positive("model.water_density_kgpm3", m.water_density_kgpm3)?;
+    c.positive("model.kinematic_viscosity_m2ps", m.kinematic_viscosity_m2ps)?;
+    c.positive("model.critical_reynolds", m.critical_reynolds)?;
+    for (i, v) in m.water_velocity_mps.iter().enumerate() {
+        c.finite(&format!("model.water_velocity_mps[{i}]"), *v)?;
+    }
+    c.finite("model.cl_omega_exponent", m.cl_omega_exponent)?;
+    c.positive("model.theta_exponent", m.theta_exponent)?;
+    c.finite("model.cm_nose_reynolds_exponent", m.cm_nose_reynolds_exponent)?;
+    for (key, v) in [("model.k_cd", m.k_cd), ("model.k_cl", m.k_cl), ("model.k_cm", m.k_cm), ("model.k_cm_tail", m.k_cm_tail)] {
+        c.range(key, v, v >= 0.0, "a finite number >= 0")?;
+    }
+    c.open_unit("model.lift_direction_threshold", m.lift_direction_threshold)?;
+    if let crate::model::CoefficientModel::Constant { cd, cl, cm } = m.coefficients {
+        c.finite("model.coefficients.cd", cd)?;
+        c.finite("model.coefficients.cl", cl)?;
+        c.finite("model.coefficients.cm", cm)?;
+    }
+    let e = &m.entry;
+    c.range("model.entry.k_alpha", e.k_alpha, e.k_alpha >= 0.0, "a finite number >= 0")?;
+    c.positive("model.entry.alpha_exponent", e.alpha_exponent)?;
+    c.finite("model.entry.speed_exponent", e.speed_exponent)?;
+    c.positive("model.entry.reference_speed_mps", e.reference_speed_mps)?;
+    c.finite("model.entry.pitch_rate_coeff_radps", e.pitch_rate_coeff_radps)?;
+    c.range("model.entry.immersion_length_m", e.immersion_length_m, e.immersion_length_m >= 0.0, "a finite number >= 0")?;
+    c.finite("model.entry.initial_spin_radps", e.initial_spin_radps)?;
+    Ok(())
+}
+
+fn validate_integrator(s: &IntegratorSettings, c: &Checker) -> Result<(), ConfigError> {
+    c.positive("integrator.rk4_dt_s", s.rk4_dt_s)?;
+    c.open_unit("integrator.rtol", s.rtol)?;
+    c.open_unit("integrator.atol", s.atol)?;
+    c.positive("integrator.initial_step_s", s.initial_step_s)?;
+    c.positive("integrator.max_step_s", s.max_step_s)?;
+    c.positive("integrator.min_step_s", s.min_step_s)?;
+    if s.min_step_s > s.max_step_s {
+        return Err(c.invalid("integrator.min_step_s", "must not exceed integrator.max_step_s"));
+    }
+    c.open_unit("integrator.safety_factor", s.safety_factor)?;
+    c.count("integrator.max_steps", s.max_steps, 1, u64::MAX)?;
+    let _ = Method::default();
+    Ok(())
+}
+
+fn validate_statistics(s: &StatsOptions, c: &Checker) -> Result<(), ConfigError> {
+    c.range("statistics.clearance_radius_m", s.clearance_radius_m, s.clearance_radius_m >= 0.0, "a finite number >= 0")?;
+    c.count("statistics.bootstrap_resamples", s.bootstrap_resamples as u64, 0, 1_000_000)?;
+    c.open_unit("statistics.confidence_level", s.confidence_level)?;
+    Ok(())
+}

@@ -1,0 +1,601 @@
+//! Time integration: fixed-step RK4 (the reference) and adaptive Dormand-Prince 5(4) with dense
+//! output (the default), behind one driver with explicit stop reasons and depth-crossing events.
+//!
+//! The driver never allocates per step: states are stack arrays, and a step's interpolant is built
+//! only when a requested depth falls inside that step.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::dynamics::{normalise_quaternion, Dynamics, State, POS, STATE_LEN};
+use crate::slicing::{locate_crossing, DepthCrossing, StepInterpolant};
+
+/// A system of 13 first-order ODEs in the layout of [`State`].
+pub trait OdeSystem {
+    /// dy/dt (autonomous).
+    fn rhs(&self, y: &State) -> State;
+    /// Speed through the water, for the stall stop (m/s).
+    fn speed(&self, y: &State) -> f64;
+}
+
+impl OdeSystem for Dynamics {
+    #[inline]
+    fn rhs(&self, y: &State) -> State {
+        Dynamics::rhs(self, y)
+    }
+    #[inline]
+    fn speed(&self, y: &State) -> f64 {
+        self.speed_through_water(y)
+    }
+}
+
+/// Which integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Adaptive Dormand-Prince 5(4) with its 4th-order dense output. Default.
+    #[default]
+    Dp54,
+    /// Classical fixed-step Runge-Kutta 4 with cubic Hermite interpolation between steps.
+    Rk4,
+}
+
+fn d_rk4_dt() -> f64 {
+    1e-4
+}
+fn d_rtol() -> f64 {
+    1e-8
+}
+fn d_atol() -> f64 {
+    1e-8
+}
+fn d_h0() -> f64 {
+    1e-5
+}
+fn d_hmax() -> f64 {
+    0.05
+}
+fn d_hmin() -> f64 {
+    1e-12
+}
+fn d_max_steps() -> u64 {
+    20_000_000
+}
+fn d_true() -> bool {
+    true
+}
+fn d_safety() -> f64 {
+    0.9
+}
+fn d_min_speed() -> f64 {
+    0.5
+}
+fn d_max_time() -> f64 {
+    20.0
+}
+
+/// Integrator settings (`[integrator]` in a pipeline).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorSettings {
+    #[serde(default)]
+    pub method: Method,
+    /// RK4 time step (s). model.md §2.9: 1e-4 s (2e-4 s converged to < 0.1 %).
+    #[serde(default = "d_rk4_dt")]
+    pub rk4_dt_s: f64,
+    /// DP5(4) relative tolerance.
+    #[serde(default = "d_rtol")]
+    pub rtol: f64,
+    /// DP5(4) absolute tolerance (state units: m, m/s, 1, rad/s).
+    #[serde(default = "d_atol")]
+    pub atol: f64,
+    /// DP5(4) first trial step (s).
+    #[serde(default = "d_h0")]
+    pub initial_step_s: f64,
+    /// DP5(4) largest step (s).
+    #[serde(default = "d_hmax")]
+    pub max_step_s: f64,
+    /// DP5(4) smallest step before giving up with `step-size-underflow` (s).
+    #[serde(default = "d_hmin")]
+    pub min_step_s: f64,
+    /// Step-size controller safety factor.
+    #[serde(default = "d_safety")]
+    pub safety_factor: f64,
+    /// Accepted steps before giving up with `step-limit`.
+    #[serde(default = "d_max_steps")]
+    pub max_steps: u64,
+    /// Rescale the quaternion to unit length after every accepted step.
+    #[serde(default = "d_true")]
+    pub renormalise_quaternion: bool,
+}
+
+impl Default for IntegratorSettings {
+    fn default() -> Self {
+        toml::from_str("").expect("empty integrator table takes every default")
+    }
+}
+
+/// When a member stops (model.md §2.9) (`[stopping]`); the deepest requested depth also stops it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StopSettings {
+    /// Stop when the speed through the water falls below this (m/s).
+    #[serde(default = "d_min_speed")]
+    pub min_speed_mps: f64,
+    /// Stop at this simulated time (s).
+    #[serde(default = "d_max_time")]
+    pub max_time_s: f64,
+}
+
+impl Default for StopSettings {
+    fn default() -> Self {
+        toml::from_str("").expect("empty stopping table takes every default")
+    }
+}
+
+/// Why a member's integration ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// Crossed the deepest requested depth (success).
+    ReachedDeepestDepth,
+    /// Speed through the water fell below the threshold.
+    SpeedStall,
+    /// Simulated time limit reached.
+    TimeLimit,
+    /// The state became NaN or infinite (numerical failure).
+    NonFiniteState,
+    /// The adaptive step fell below its minimum (numerical failure).
+    StepSizeUnderflow,
+    /// Too many steps (numerical failure).
+    StepLimit,
+}
+
+impl StopReason {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StopReason::ReachedDeepestDepth => "reached-deepest-depth",
+            StopReason::SpeedStall => "speed-stall",
+            StopReason::TimeLimit => "time-limit",
+            StopReason::NonFiniteState => "non-finite-state",
+            StopReason::StepSizeUnderflow => "step-size-underflow",
+            StopReason::StepLimit => "step-limit",
+        }
+    }
+    /// A numerical failure quarantines the member; the physical stops do not.
+    pub fn is_failure(self) -> bool {
+        matches!(
+            self,
+            StopReason::NonFiniteState | StopReason::StepSizeUnderflow | StopReason::StepLimit
+        )
+    }
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Sees the state at t = 0, after every accepted step, and at the final crossing.
+pub trait StepObserver {
+    fn observe(&mut self, t_s: f64, y: &State);
+}
+
+/// The observer that records nothing.
+impl StepObserver for () {
+    #[inline]
+    fn observe(&mut self, _t_s: f64, _y: &State) {}
+}
+
+/// Records every observed state (the full-rate trajectory for MCAP), with optional decimation.
+#[derive(Debug, Clone, Default)]
+pub struct TrajectoryRecorder {
+    /// Keep one sample in `every` (1 = full rate); the last sample is always kept.
+    pub every: usize,
+    pub samples: Vec<(f64, State)>,
+    seen: usize,
+    pending: Option<(f64, State)>,
+}
+
+impl TrajectoryRecorder {
+    pub fn new(every: usize) -> Self {
+        TrajectoryRecorder {
+            every: every.max(1),
+            ..Default::default()
+        }
+    }
+    /// The samples, with the final state kept even when decimation would drop it.
+    pub fn finish(mut self) -> Vec<(f64, State)> {
+        if let Some(p) = self.pending.take() {
+            self.samples.push(p);
+        }
+        self.samples
+    }
+}
+
+impl StepObserver for TrajectoryRecorder {
+    fn observe(&mut self, t_s: f64, y: &State) {
+        if self.seen % self.every == 0 {
+            self.samples.push((t_s, *y));
+            self.pending = None;
+        } else {
+            self.pending = Some((t_s, *y));
+        }
+        self.seen += 1;
+    }
+}
+
+/// The result of integrating one member.
+#[derive(Debug, Clone)]
+pub struct IntegrationOutcome {
+    pub stop_reason: StopReason,
+    /// One entry per requested depth, `None` when not reached.
+    pub crossings: Vec<Option<DepthCrossing>>,
+    pub t_final_s: f64,
+    pub final_state: State,
+    pub steps_accepted: u64,
+    pub steps_rejected: u64,
+    pub rhs_evaluations: u64,
+}
+
+#[inline]
+fn is_finite(y: &State) -> bool {
+    y.iter().all(|v| v.is_finite())
+}
+
+/// y + h Σ c_i k_i.
+#[inline(always)]
+fn combine<const N: usize>(y: &State, h: f64, terms: [(f64, &State); N]) -> State {
+    let mut out = *y;
+    for i in 0..STATE_LEN {
+        let mut acc = 0.0;
+        for (c, k) in terms.iter() {
+            acc += c * k[i];
+        }
+        out[i] += h * acc;
+    }
+    out
+}
+
+/// One classical RK4 step from (y, f = rhs(y)).
+#[inline]
+pub fn rk4_step<S: OdeSystem>(sys: &S, y: &State, f: &State, h: f64) -> State {
+    let k1 = f;
+    let k2 = sys.rhs(&combine(y, h, [(0.5, k1)]));
+    let k3 = sys.rhs(&combine(y, h, [(0.5, &k2)]));
+    let k4 = sys.rhs(&combine(y, h, [(1.0, &k3)]));
+    combine(
+        y,
+        h,
+        [
+            (1.0 / 6.0, k1),
+            (1.0 / 3.0, &k2),
+            (1.0 / 3.0, &k3),
+            (1.0 / 6.0, &k4),
+        ],
+    )
+}
+
+// Dormand-Prince 5(4) tableau (Dormand & Prince 1980; Hairer, Nørsett & Wanner, DOPRI5).
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+// Error estimate coefficients (5th minus 4th order).
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+// Dense output coefficients (Hairer's DOPRI5 contd5).
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+/// One Dormand-Prince step: the 5th-order solution, its FSAL derivative, the stages for dense
+/// output and the scaled error norm (≤ 1 accepts).
+pub struct DopriStep {
+    pub y1: State,
+    pub k: [State; 7],
+    pub error_norm: f64,
+}
+
+#[inline]
+pub fn dopri_step<S: OdeSystem>(
+    sys: &S,
+    y: &State,
+    k1: &State,
+    h: f64,
+    rtol: f64,
+    atol: f64,
+) -> DopriStep {
+    let k2 = sys.rhs(&combine(y, h, [(A21, k1)]));
+    let k3 = sys.rhs(&combine(y, h, [(A31, k1), (A32, &k2)]));
+    let k4 = sys.rhs(&combine(y, h, [(A41, k1), (A42, &k2), (A43, &k3)]));
+    let k5 = sys.rhs(&combine(
+        y,
+        h,
+        [(A51, k1), (A52, &k2), (A53, &k3), (A54, &k4)],
+    ));
+    let k6 = sys.rhs(&combine(
+        y,
+        h,
+        [(A61, k1), (A62, &k2), (A63, &k3), (A64, &k4), (A65, &k5)],
+    ));
+    let y1 = combine(
+        y,
+        h,
+        [(A71, k1), (A73, &k3), (A74, &k4), (A75, &k5), (A76, &k6)],
+    );
+    let k7 = sys.rhs(&y1);
+    let mut sum = 0.0;
+    for i in 0..STATE_LEN {
+        let err = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+        let sc = atol + rtol * y[i].abs().max(y1[i].abs());
+        sum += (err / sc) * (err / sc);
+    }
+    DopriStep {
+        y1,
+        k: [*k1, k2, k3, k4, k5, k6, k7],
+        error_norm: (sum / STATE_LEN as f64).sqrt(),
+    }
+}
+
+impl DopriStep {
+    /// Coefficients of the 4th-order continuous extension over the step [t, t + h].
+    pub fn dense(&self, y0: &State, h: f64) -> [State; 5] {
+        let k = &self.k;
+        let mut r = [[0.0; STATE_LEN]; 5];
+        for i in 0..STATE_LEN {
+            let dy = self.y1[i] - y0[i];
+            let bspl = h * k[0][i] - dy;
+            r[0][i] = y0[i];
+            r[1][i] = dy;
+            r[2][i] = bspl;
+            r[3][i] = dy - h * k[6][i] - bspl;
+            r[4][i] = h
+                * (D1 * k[0][i]
+                    + D3 * k[2][i]
+                    + D4 * k[3][i]
+                    + D5 * k[4][i]
+                    + D6 * k[5][i]
+                    + D7 * k[6][i]);
+        }
+        r
+    }
+}
+
+/// Integrate one member from `y0` until the deepest of `depths_m` (increasing, positive) is crossed
+/// or another stop applies. Depth crossings are roots of z + H on the step's interpolant.
+pub fn integrate<S: OdeSystem, O: StepObserver>(
+    sys: &S,
+    y0: State,
+    depths_m: &[f64],
+    settings: &IntegratorSettings,
+    stop: &StopSettings,
+    observer: &mut O,
+) -> IntegrationOutcome {
+    let mut crossings: Vec<Option<DepthCrossing>> = vec![None; depths_m.len()];
+    let mut next_depth = 0usize;
+    let mut t = 0.0;
+    let mut y = y0;
+    let mut f = sys.rhs(&y);
+    let mut evals: u64 = 1;
+    let mut accepted: u64 = 0;
+    let mut rejected: u64 = 0;
+    observer.observe(t, &y);
+
+    let finish = |reason, t, y, crossings, accepted, rejected, evals| IntegrationOutcome {
+        stop_reason: reason,
+        crossings,
+        t_final_s: t,
+        final_state: y,
+        steps_accepted: accepted,
+        steps_rejected: rejected,
+        rhs_evaluations: evals,
+    };
+    if !is_finite(&y) || !is_finite(&f) {
+        return finish(
+            StopReason::NonFiniteState,
+            t,
+            y,
+            crossings,
+            accepted,
+            rejected,
+            evals,
+        );
+    }
+    if depths_m.is_empty() {
+        return finish(
+            StopReason::ReachedDeepestDepth,
+            t,
+            y,
+            crossings,
+            accepted,
+            rejected,
+            evals,
+        );
+    }
+
+    let mut h = match settings.method {
+        Method::Rk4 => settings.rk4_dt_s,
+        Method::Dp54 => settings.initial_step_s.min(settings.max_step_s),
+    };
+    let mut last_rejected = false;
+    loop {
+        if accepted >= settings.max_steps {
+            return finish(
+                StopReason::StepLimit,
+                t,
+                y,
+                crossings,
+                accepted,
+                rejected,
+                evals,
+            );
+        }
+        let step_h = h.min(stop.max_time_s - t);
+        // Take one step; on acceptance we have y1, f1 and a way to build the interpolant.
+        let (y1, f1, interp) = match settings.method {
+            Method::Rk4 => {
+                let y1 = rk4_step(sys, &y, &f, step_h);
+                evals += 3;
+                if !is_finite(&y1) {
+                    return finish(
+                        StopReason::NonFiniteState,
+                        t,
+                        y,
+                        crossings,
+                        accepted,
+                        rejected,
+                        evals,
+                    );
+                }
+                let mut y1n = y1;
+                if settings.renormalise_quaternion {
+                    normalise_quaternion(&mut y1n);
+                }
+                let f1 = sys.rhs(&y1n);
+                evals += 1;
+                (
+                    y1n,
+                    f1,
+                    StepInterpolant::Hermite {
+                        y0: y,
+                        f0: f,
+                        y1: y1n,
+                        f1,
+                        h: step_h,
+                    },
+                )
+            }
+            Method::Dp54 => {
+                let step = dopri_step(sys, &y, &f, step_h, settings.rtol, settings.atol);
+                evals += 6;
+                let err = step.error_norm;
+                if !err.is_finite() || err > 1.0 {
+                    rejected += 1;
+                    let factor = if err.is_finite() {
+                        (settings.safety_factor * err.powf(-0.2)).clamp(0.2, 1.0)
+                    } else {
+                        0.1
+                    };
+                    h = step_h * factor;
+                    last_rejected = true;
+                    if h < settings.min_step_s {
+                        let reason = if err.is_finite() {
+                            StopReason::StepSizeUnderflow
+                        } else {
+                            StopReason::NonFiniteState
+                        };
+                        return finish(reason, t, y, crossings, accepted, rejected, evals);
+                    }
+                    continue;
+                }
+                let growth_cap = if last_rejected { 1.0 } else { 10.0 };
+                let factor = if err > 0.0 {
+                    (settings.safety_factor * err.powf(-0.2)).clamp(0.2, growth_cap)
+                } else {
+                    growth_cap
+                };
+                h = (step_h * factor).min(settings.max_step_s);
+                last_rejected = false;
+                let mut y1 = step.y1;
+                let f1 = step.k[6];
+                let interp = if crossing_in_step(&y1, depths_m, next_depth) {
+                    StepInterpolant::Dopri {
+                        coeffs: step.dense(&y, step_h),
+                    }
+                } else {
+                    StepInterpolant::None
+                };
+                if settings.renormalise_quaternion {
+                    normalise_quaternion(&mut y1);
+                }
+                (y1, f1, interp)
+            }
+        };
+        accepted += 1;
+        let t1 = t + step_h;
+
+        // Depth crossings inside this step, in depth order.
+        while next_depth < depths_m.len() && y1[POS + 2] <= -depths_m[next_depth] {
+            let level = -depths_m[next_depth];
+            let theta = locate_crossing(&interp, level);
+            let mut state = interp.eval(theta);
+            normalise_quaternion(&mut state);
+            let crossing = DepthCrossing {
+                depth_m: depths_m[next_depth],
+                t_s: t + theta * step_h,
+                state,
+            };
+            crossings[next_depth] = Some(crossing);
+            next_depth += 1;
+            if next_depth == depths_m.len() {
+                let c = crossing;
+                observer.observe(c.t_s, &c.state);
+                return finish(
+                    StopReason::ReachedDeepestDepth,
+                    c.t_s,
+                    c.state,
+                    crossings,
+                    accepted,
+                    rejected,
+                    evals,
+                );
+            }
+        }
+
+        t = t1;
+        y = y1;
+        f = f1;
+        observer.observe(t, &y);
+        if sys.speed(&y) < stop.min_speed_mps {
+            return finish(
+                StopReason::SpeedStall,
+                t,
+                y,
+                crossings,
+                accepted,
+                rejected,
+                evals,
+            );
+        }
+        if t >= stop.max_time_s {
+            return finish(
+                StopReason::TimeLimit,
+                t,
+                y,
+                crossings,
+                accepted,
+                rejected,
+                evals,
+            );
+        }
+    }
+}
+
+#[inline]
+fn crossing_in_step(y1: &State, depths_m: &[f64], next_depth: usize) -> bool {
+    next_depth < depths_m.len() && y1[POS + 2] <= -depths_m[next_depth]
+}

@@ -1,0 +1,247 @@
+//! Drag, lift and torque coefficients: the semi-empirical fit of the paper's eqs 8-12 (model.md §2.4).
+//!
+//! α is in radians; the numbers of the fit are named constants below, quoted from the paper.
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Constants of the paper's eq 8 (C_d).
+pub const CD_BASE: f64 = 0.02;
+pub const CD_BROADSIDE: f64 = 0.35;
+/// Width factor of the broadside Gaussian exp(−2 (α − π/2)²) in eq 8.
+pub const CD_BROADSIDE_WIDTH: f64 = 2.0;
+pub const CD_OMEGA: f64 = 0.008;
+/// Constants of eq 9 (C_l).
+pub const CL_NOSE: f64 = 0.35;
+pub const CL_TAIL: f64 = 0.1;
+pub const CL_TAIL_OMEGA: f64 = 0.015;
+/// Exponent of sin(θ2^0.85) in eq 9 (A8: kept as printed).
+pub const CL_TAIL_THETA_POWER: f64 = 0.85;
+/// Constants of eq 10 (C_m).
+pub const CM_NOSE: f64 = 0.07;
+pub const CM_TAIL: f64 = 0.02;
+/// Exponent of Re/Re* in C_m for α > π/2 (eq 10: the square root).
+pub const CM_TAIL_REYNOLDS_EXPONENT: f64 = 0.5;
+/// Exponent of Re/Re* in C_d and C_l (α ≤ π/2), eqs 8-9.
+pub const REYNOLDS_EXPONENT: f64 = 0.2;
+/// Exponents of eq 12.
+pub const THETA1_EXPONENT: f64 = 1.8;
+pub const THETA2_EXPONENT: f64 = 0.7;
+
+/// The coefficient law in use.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case", tag = "law", deny_unknown_fields)]
+pub enum CoefficientModel {
+    /// The paper's eqs 8-12. D0.
+    #[default]
+    Paper,
+    /// Constant coefficients (verification against closed-form solutions).
+    Constant { cd: f64, cl: f64, cm: f64 },
+}
+
+/// Drag, lift and torque coefficients at one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coefficients {
+    pub cd: f64,
+    pub cl: f64,
+    pub cm: f64,
+}
+
+/// Inputs of the coefficient law besides α.
+#[derive(Debug, Clone, Copy)]
+pub struct CoefficientParams {
+    pub theta_exponent: f64,
+    pub cl_omega_exponent: f64,
+    pub cm_nose_reynolds_exponent: f64,
+    pub k_cd: f64,
+    pub k_cl: f64,
+    pub k_cm: f64,
+    pub k_cm_tail: f64,
+}
+
+/// θ of eq 11: (π^p − (π − |π − 2α|)^p)^(1/p) · sign(π − 2α), evaluated as
+/// π (1 − (x/π)^p)^(1/p) so that p = 22 loses nothing to π^22 ≈ 9·10¹⁰.
+pub fn theta(alpha: f64, p: f64) -> f64 {
+    let x = PI - (PI - 2.0 * alpha).abs();
+    let ratio = (x / PI).clamp(0.0, 1.0);
+    let magnitude = PI * (1.0 - ratio.powf(p)).max(0.0).powf(1.0 / p);
+    let s = PI - 2.0 * alpha;
+    if s > 0.0 {
+        magnitude
+    } else if s < 0.0 {
+        -magnitude
+    } else {
+        0.0
+    }
+}
+
+/// θ1 of eq 12 (α ≤ π/2).
+pub fn theta1(alpha: f64) -> f64 {
+    PI * (2.0 * alpha / PI).max(0.0).powf(THETA1_EXPONENT)
+}
+
+/// θ2 of eq 12 (α > π/2).
+pub fn theta2(alpha: f64) -> f64 {
+    2.0 * PI * (2.0 * alpha / PI - 1.0).max(0.0).powf(THETA2_EXPONENT)
+}
+
+/// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
+/// and rotation rate Ω (A6), with the fit multipliers applied.
+pub fn paper_coefficients(alpha: f64, q_r: f64, omega: f64, p: &CoefficientParams) -> Coefficients {
+    let q_r_02 = q_r.powf(REYNOLDS_EXPONENT);
+    let omega_term = if omega != 0.0 {
+        CD_OMEGA * omega * theta(alpha, p.theta_exponent).sin()
+    } else {
+        0.0
+    };
+    let d = alpha - FRAC_PI_2;
+    let cd = CD_BASE + CD_BROADSIDE * (-CD_BROADSIDE_WIDTH * d * d).exp() * q_r_02 + omega_term;
+    let (cl, cm) = if alpha <= FRAC_PI_2 {
+        let cl = CL_NOSE * theta1(alpha).sin() * q_r_02;
+        let cm = CM_NOSE * (2.0 * alpha).sin() * q_r.powf(p.cm_nose_reynolds_exponent) * p.k_cm;
+        (cl, cm)
+    } else {
+        let t2 = theta2(alpha);
+        let mut cl = CL_TAIL * t2.sin();
+        if omega != 0.0 {
+            cl -= CL_TAIL_OMEGA
+                * omega
+                * q_r.powf(p.cl_omega_exponent)
+                * t2.powf(CL_TAIL_THETA_POWER).sin();
+        }
+        let cm = CM_TAIL * (2.0 * alpha).sin() * q_r.powf(CM_TAIL_REYNOLDS_EXPONENT) * p.k_cm_tail;
+        (cl, cm)
+    };
+    Coefficients {
+        cd: cd * p.k_cd,
+        cl: cl * p.k_cl,
+        cm,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn d0() -> CoefficientParams {
+        CoefficientParams {
+            theta_exponent: 22.0,
+            cl_omega_exponent: 2.0,
+            cm_nose_reynolds_exponent: -0.2,
+            k_cd: 1.0,
+            k_cl: 1.0,
+            k_cm: 1.0,
+            k_cm_tail: 1.0,
+        }
+    }
+
+    #[test]
+    fn continuous_at_broadside_for_every_reynolds_ratio_and_spin() {
+        for &q in &[0.01, 1.0, 55.0] {
+            for &om in &[0.0, 3.0] {
+                let below = paper_coefficients(FRAC_PI_2 - 1e-9, q, om, &d0());
+                let above = paper_coefficients(FRAC_PI_2 + 1e-9, q, om, &d0());
+                assert!((below.cd - above.cd).abs() < 1e-6, "{below:?} {above:?}");
+                assert!(
+                    below.cl.abs() < 1e-6 && above.cl.abs() < 1e-6,
+                    "{below:?} {above:?}"
+                );
+                assert!(
+                    below.cm.abs() < 1e-6 && above.cm.abs() < 1e-6,
+                    "{below:?} {above:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn zero_lift_and_torque_nose_first() {
+        let c = paper_coefficients(0.0, 55.0, 0.0, &d0());
+        assert_eq!(c.cl, 0.0);
+        assert_eq!(c.cm, 0.0);
+        // Axial drag 0.02 + 0.35 e^(−π²/2) q_R^0.2 (model.md §3: ≈ 0.026 at q_R ≈ 55).
+        let expect = 0.02 + 0.35 * (-2.0 * FRAC_PI_2 * FRAC_PI_2).exp() * 55f64.powf(0.2);
+        assert!((c.cd - expect).abs() < 1e-15);
+        assert!((c.cd - 0.026).abs() < 0.001, "{}", c.cd);
+    }
+
+    #[test]
+    fn sign_pattern_of_section_2_4() {
+        let q = 55.0;
+        // α ≤ π/2: C_l ≥ 0, maximum near 61°, C_m ≥ 0.
+        let mut best = (0.0, 0.0);
+        for k in 1..900 {
+            let a = FRAC_PI_2 * k as f64 / 900.0;
+            let c = paper_coefficients(a, q, 0.0, &d0());
+            assert!(c.cl >= 0.0 && c.cm >= 0.0, "α = {a}: {c:?}");
+            if c.cl > best.1 {
+                best = (a, c.cl);
+            }
+        }
+        assert!(
+            (best.0.to_degrees() - 61.0).abs() < 1.0,
+            "max C_l at {}°",
+            best.0.to_degrees()
+        );
+        // α > π/2: C_m ≤ 0 (sin 2α < 0); sin θ2 changes sign near 123°.
+        for k in 1..900 {
+            let a = FRAC_PI_2 + FRAC_PI_2 * k as f64 / 900.0;
+            let c = paper_coefficients(a, q, 0.0, &d0());
+            assert!(c.cm <= 0.0, "α = {a}: {c:?}");
+            let deg = a.to_degrees();
+            if deg < 122.0 {
+                assert!(c.cl > 0.0, "α = {deg}°: {c:?}");
+            }
+            if deg > 124.0 && deg < 179.0 {
+                assert!(c.cl < 0.0, "α = {deg}°: {c:?}");
+            }
+        }
+        // C_l ∝ α^1.8 near 0: doubling a small α multiplies C_l by 2^1.8.
+        let a = 1e-3;
+        let r =
+            paper_coefficients(2.0 * a, q, 0.0, &d0()).cl / paper_coefficients(a, q, 0.0, &d0()).cl;
+        assert!((r - 2f64.powf(1.8)).abs() < 1e-6, "{r}");
+    }
+
+    #[test]
+    fn theta_as_printed_is_narrow_and_odd_about_broadside() {
+        // A7: with p = 22, sin θ > 0.1 only within ~0.047 rad of π/2.
+        assert!(theta(FRAC_PI_2 - 0.06, 22.0).sin() < 0.1);
+        assert!(theta(FRAC_PI_2 - 0.04, 22.0).sin() > 0.1);
+        for &a in &[0.1, 0.7, 1.5] {
+            assert!((theta(a, 22.0) + theta(PI - a, 22.0)).abs() < 1e-12);
+        }
+        assert_eq!(theta(0.0, 22.0), 0.0);
+        assert!(theta(PI, 22.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn spin_term_appears_only_with_spin() {
+        let with = paper_coefficients(2.5, 1.0, 1.0, &d0());
+        let without = paper_coefficients(2.5, 1.0, 0.0, &d0());
+        assert!((with.cl - without.cl).abs() > 1e-4);
+        // C_l(π) = +0.015 Ω q_R^2 (model.md §2.4).
+        let c = paper_coefficients(PI, 2.0, 1.5, &d0());
+        assert!(
+            (c.cl - (0.1 * (2.0 * PI).sin() + 0.015 * 1.5 * 4.0)).abs() < 1e-3,
+            "{c:?}"
+        );
+    }
+
+    #[test]
+    fn multipliers_scale_their_coefficient_only() {
+        let mut p = d0();
+        p.k_cd = 2.0;
+        p.k_cl = 3.0;
+        p.k_cm = 4.0;
+        p.k_cm_tail = 5.0;
+        let base = paper_coefficients(0.6, 10.0, 0.0, &d0());
+        let k = paper_coefficients(0.6, 10.0, 0.0, &p);
+        assert!((k.cd / base.cd - 2.0).abs() < 1e-14);
+        assert!((k.cl / base.cl - 3.0).abs() < 1e-14);
+        assert!((k.cm / base.cm - 4.0).abs() < 1e-14);
+        let base = paper_coefficients(2.0, 10.0, 0.0, &d0());
+        let k = paper_coefficients(2.0, 10.0, 0.0, &p);
+        assert!((k.cm / base.cm - 5.0).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,332 @@
+//! The 6-DOF right-hand side (model.md §2.1-2.6): gravity, buoyancy, drag, lift, hydrodynamic and
+//! buoyancy torques, rigid-body kinematics and Euler's equations in the body frame M.
+//!
+//! The state is a flat array so that the integrators stay allocation-free:
+//! `[x, y, z, u_x, u_y, u_z, q_w, q_x, q_y, q_z, ω_1, ω_2, ω_3]` — position of the centre of mass
+//! and velocity in the earth frame E (z up, z = 0 the mean surface), the unit quaternion that
+//! rotates body-frame vectors into E, and the angular velocity in body components (axis 1 = e,
+//! tail → nose).
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use super::coefficients::{paper_coefficients, CoefficientModel, CoefficientParams, Coefficients};
+use super::{AttackAngleConvention, BodyLength, ModelSwitches, OmegaMode, ReferenceArea};
+use crate::body::BodySpec;
+
+/// Number of state components.
+pub const STATE_LEN: usize = 13;
+/// The flat state vector (see the module docs for the layout).
+pub type State = [f64; STATE_LEN];
+
+pub const POS: usize = 0;
+pub const VEL: usize = 3;
+pub const QUAT: usize = 6;
+pub const OMEGA: usize = 10;
+
+#[inline]
+pub fn position(y: &State) -> Vector3<f64> {
+    Vector3::new(y[POS], y[POS + 1], y[POS + 2])
+}
+#[inline]
+pub fn velocity(y: &State) -> Vector3<f64> {
+    Vector3::new(y[VEL], y[VEL + 1], y[VEL + 2])
+}
+#[inline]
+pub fn angular_velocity(y: &State) -> Vector3<f64> {
+    Vector3::new(y[OMEGA], y[OMEGA + 1], y[OMEGA + 2])
+}
+/// The orientation, normalised (the stored quaternion drifts from unit length at O(tolerance)).
+#[inline]
+pub fn orientation(y: &State) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(
+        y[QUAT],
+        y[QUAT + 1],
+        y[QUAT + 2],
+        y[QUAT + 3],
+    ))
+}
+
+/// Assemble a state from its parts.
+pub fn make_state(
+    pos: Vector3<f64>,
+    vel: Vector3<f64>,
+    q: UnitQuaternion<f64>,
+    omega_body: Vector3<f64>,
+) -> State {
+    [
+        pos.x,
+        pos.y,
+        pos.z,
+        vel.x,
+        vel.y,
+        vel.z,
+        q.w,
+        q.i,
+        q.j,
+        q.k,
+        omega_body.x,
+        omega_body.y,
+        omega_body.z,
+    ]
+}
+
+/// Rescale the quaternion part to unit length.
+#[inline]
+pub fn normalise_quaternion(y: &mut State) {
+    let n = (y[QUAT] * y[QUAT]
+        + y[QUAT + 1] * y[QUAT + 1]
+        + y[QUAT + 2] * y[QUAT + 2]
+        + y[QUAT + 3] * y[QUAT + 3])
+        .sqrt();
+    if n > 0.0 && n.is_finite() {
+        for v in &mut y[QUAT..QUAT + 4] {
+            *v /= n;
+        }
+    }
+}
+
+/// Everything the right-hand side computes at one state, for outputs and checks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Diagnostics {
+    /// Geometric attack angle (rad): angle between e and the motion through the water.
+    pub attack_angle_rad: f64,
+    /// Speed through the water U = |V_r| (m/s).
+    pub speed_through_water_mps: f64,
+    pub reynolds: f64,
+    /// Ω as used in the coefficients (A6).
+    pub omega_param: f64,
+    pub coefficients: Coefficients,
+    /// Body axis e in E.
+    pub axis: Vector3<f64>,
+    /// Forces in E (N).
+    pub drag_n: Vector3<f64>,
+    pub lift_n: Vector3<f64>,
+    /// Gravity plus buoyancy (N).
+    pub weight_buoyancy_n: Vector3<f64>,
+    /// Torques in E (N m).
+    pub hydro_torque_nm: Vector3<f64>,
+    pub buoyancy_torque_nm: Vector3<f64>,
+}
+
+/// The model with every constant precomputed from a body and the switches.
+#[derive(Debug, Clone)]
+pub struct Dynamics {
+    mass_kg: f64,
+    /// (ρΠ − m) g: net vertical force of buoyancy and gravity (N).
+    net_weight_n: f64,
+    /// ρΠg (N), the buoyancy magnitude for the buoyancy torque.
+    buoyancy_n: f64,
+    cm_cv_offset_m: f64,
+    j1: f64,
+    j2: f64,
+    /// ½ ρ A.
+    half_rho_area: f64,
+    torque_arm_m: f64,
+    body_length_m: f64,
+    /// L_Re/(ν Re*): q_R = U · this.
+    reynolds_ratio_per_speed: f64,
+    reynolds_per_speed: f64,
+    water_velocity: Vector3<f64>,
+    switches: ModelSwitches,
+    coeff_params: CoefficientParams,
+    torque_sign: f64,
+    /// Partial-immersion ramp length (m); 0 = full-water forces from t = 0 (D0).
+    immersion_length_m: f64,
+}
+
+impl Dynamics {
+    pub fn new(body: &BodySpec, switches: &ModelSwitches) -> Dynamics {
+        let length = |l: BodyLength| match l {
+            BodyLength::Length => body.length_m,
+            BodyLength::Diameter => body.diameter_m,
+        };
+        let area = match switches.reference_area {
+            ReferenceArea::Frontal => {
+                std::f64::consts::PI * body.diameter_m * body.diameter_m / 4.0
+            }
+            ReferenceArea::Planform => body.length_m * body.diameter_m,
+        };
+        let rho = switches.water_density_kgpm3;
+        let g = switches.gravity_mps2;
+        let buoyancy_n = rho * body.volume_m3 * g;
+        let reynolds_per_speed =
+            length(switches.reynolds_length) / switches.kinematic_viscosity_m2ps;
+        Dynamics {
+            mass_kg: body.mass_kg,
+            net_weight_n: buoyancy_n - body.mass_kg * g,
+            buoyancy_n,
+            cm_cv_offset_m: body.cm_cv_offset_m,
+            j1: body.axial_inertia(),
+            j2: body.transverse_inertia(),
+            half_rho_area: 0.5 * rho * area,
+            torque_arm_m: length(switches.torque_arm),
+            body_length_m: body.length_m,
+            reynolds_ratio_per_speed: reynolds_per_speed / switches.critical_reynolds,
+            reynolds_per_speed,
+            water_velocity: Vector3::from(switches.water_velocity_mps),
+            coeff_params: CoefficientParams {
+                theta_exponent: switches.theta_exponent,
+                cl_omega_exponent: switches.cl_omega_exponent,
+                cm_nose_reynolds_exponent: switches.cm_nose_reynolds_exponent,
+                k_cd: switches.k_cd,
+                k_cl: switches.k_cl,
+                k_cm: switches.k_cm,
+                k_cm_tail: switches.k_cm_tail,
+            },
+            torque_sign: switches.torque_sign.factor(),
+            immersion_length_m: switches.entry.immersion_length_m,
+            switches: switches.clone(),
+        }
+    }
+
+    pub fn switches(&self) -> &ModelSwitches {
+        &self.switches
+    }
+    pub fn mass_kg(&self) -> f64 {
+        self.mass_kg
+    }
+    /// (J1, J2): axial and transverse inertia (kg m²).
+    pub fn inertia(&self) -> (f64, f64) {
+        (self.j1, self.j2)
+    }
+
+    /// Speed through the water |V_w − u| (m/s).
+    #[inline]
+    pub fn speed_through_water(&self, y: &State) -> f64 {
+        (self.water_velocity - velocity(y)).norm()
+    }
+
+    /// Forces, torques and coefficients at a state.
+    #[inline]
+    pub fn diagnostics(&self, y: &State) -> Diagnostics {
+        let q = orientation(y);
+        let e = q * Vector3::x();
+        let omega = angular_velocity(y);
+        let v_r = self.water_velocity - velocity(y);
+        let speed = v_r.norm();
+        let weight_buoyancy_n = Vector3::new(0.0, 0.0, self.net_weight_n);
+        // M_b = −σ e × (ρ Π g k) (eq 7).
+        let buoyancy_torque_nm = if self.cm_cv_offset_m != 0.0 {
+            -self.cm_cv_offset_m * e.cross(&Vector3::new(0.0, 0.0, self.buoyancy_n))
+        } else {
+            Vector3::zeros()
+        };
+        let zero = Vector3::zeros();
+        if !self.switches.hydrodynamic_forces || speed <= 0.0 {
+            return Diagnostics {
+                attack_angle_rad: 0.0,
+                speed_through_water_mps: speed,
+                reynolds: speed * self.reynolds_per_speed,
+                omega_param: 0.0,
+                coefficients: Coefficients {
+                    cd: 0.0,
+                    cl: 0.0,
+                    cm: 0.0,
+                },
+                axis: e,
+                drag_n: zero,
+                lift_n: zero,
+                weight_buoyancy_n,
+                hydro_torque_nm: zero,
+                buoyancy_torque_nm,
+            };
+        }
+        // û: direction of the body's motion through the water.
+        let u_hat = -v_r / speed;
+        let cos_a = e.dot(&u_hat).clamp(-1.0, 1.0);
+        let alpha_geom = cos_a.acos();
+        let alpha = match self.switches.attack_angle_convention {
+            AttackAngleConvention::NoseFirstZero => alpha_geom,
+            AttackAngleConvention::FlowDirection => std::f64::consts::PI - alpha_geom,
+        };
+        let q_r = speed * self.reynolds_ratio_per_speed;
+        let omega_param = match self.switches.omega_mode {
+            OmegaMode::Spin => omega.x,
+            OmegaMode::TurnRate => omega.norm(),
+            OmegaMode::TurnRateNondimensional => omega.norm() * self.body_length_m / speed,
+        };
+        let c = match self.switches.coefficients {
+            CoefficientModel::Paper => {
+                paper_coefficients(alpha, q_r, omega_param, &self.coeff_params)
+            }
+            CoefficientModel::Constant { cd, cl, cm } => Coefficients { cd, cl, cm },
+        };
+        // Partial immersion (issue 9 knob): hydrodynamic loads grow with the wetted depth.
+        let wetted = if self.immersion_length_m > 0.0 {
+            (-y[POS + 2] / self.immersion_length_m).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let dyn_pressure_area = wetted * self.half_rho_area * speed; // ½ρAU
+                                                                     // F_d = ½ ρ C_d A U V_r: along V_r, against the motion.
+        let drag_n = dyn_pressure_area * c.cd * v_r;
+        let cross = u_hat.cross(&e);
+        let sin_a = cross.norm();
+        let (lift_n, hydro_torque_nm) = if sin_a < self.switches.lift_direction_threshold {
+            (zero, zero)
+        } else {
+            // n_l: component of e perpendicular to û, on the nose side.
+            let n_l = (e - cos_a * u_hat) / sin_a;
+            // n_m = unit(û × e): positive C_m turns e away from û (broadside-stable, s_M = +1).
+            let n_m = cross / sin_a;
+            let q_dyn = dyn_pressure_area * speed; // ½ρAU²
+            (
+                q_dyn * c.cl * n_l,
+                self.torque_sign * q_dyn * c.cm * self.torque_arm_m * n_m,
+            )
+        };
+        Diagnostics {
+            attack_angle_rad: alpha_geom,
+            speed_through_water_mps: speed,
+            reynolds: speed * self.reynolds_per_speed,
+            omega_param,
+            coefficients: c,
+            axis: e,
+            drag_n,
+            lift_n,
+            weight_buoyancy_n,
+            hydro_torque_nm,
+            buoyancy_torque_nm,
+        }
+    }
+
+    /// dy/dt at state y (the model is autonomous).
+    #[inline]
+    pub fn rhs(&self, y: &State) -> State {
+        let d = self.diagnostics(y);
+        let q = Quaternion::new(y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
+        let omega = angular_velocity(y);
+        let accel = (d.weight_buoyancy_n + d.drag_n + d.lift_n) / self.mass_kg;
+        // dq/dt = ½ q ⊗ (0, ω).
+        let dq = q * Quaternion::from_parts(0.0, omega) * 0.5;
+        // Torque in body components, then J dω/dt = τ − ω × (Jω).
+        let torque_e = d.hydro_torque_nm + d.buoyancy_torque_nm;
+        let torque_b = orientation(y).inverse_transform_vector(&torque_e);
+        let gyro = if self.switches.gyroscopic_term {
+            let jw = Vector3::new(self.j1 * omega.x, self.j2 * omega.y, self.j2 * omega.z);
+            omega.cross(&jw)
+        } else {
+            Vector3::zeros()
+        };
+        let dw = Vector3::new(
+            (torque_b.x - gyro.x) / self.j1,
+            (torque_b.y - gyro.y) / self.j2,
+            (torque_b.z - gyro.z) / self.j2,
+        );
+        [
+            y[VEL],
+            y[VEL + 1],
+            y[VEL + 2],
+            accel.x,
+            accel.y,
+            accel.z,
+            dq.w,
+            dq.i,
+            dq.j,
+            dq.k,
+            dw.x,
+            dw.y,
+            dw.z,
+        ]
+    }
+}

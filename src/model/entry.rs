@@ -1,0 +1,194 @@
+//! The water-entry initial state on a slanted surface (model.md §2.7, A18).
+//!
+//! The bomb drops vertically at the impact speed V onto a surface inclined by μ (tan μ = σ s) whose
+//! steepest ascent points along the azimuth ψ. The impact angle relative to the surface normal is
+//! φ = μ. In the default "equivalent attack angle" reading the body axis starts along the local
+//! surface normal (into the water), so the initial attack angle is α0 = φ.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::dynamics::{make_state, State};
+
+/// A18: how the surface slope enters the initial state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum EntryModel {
+    /// Velocity vertical, body axis along the surface normal: α0 = φ = μ. D0.
+    #[default]
+    EquivalentAttackAngle,
+    /// The rejected reading of model.md §2.7: body and velocity both along the surface normal
+    /// (α0 = 0, launched at μ from the vertical). For comparison only.
+    NormalIncidence,
+}
+
+fn default_one() -> f64 {
+    1.0
+}
+fn default_reference_speed() -> f64 {
+    300.0
+}
+
+/// Entry settings. With the defaults α0 = φ exactly (D0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EntrySettings {
+    #[serde(default)]
+    pub model: EntryModel,
+    /// α0 = k_alpha · φ^alpha_exponent · (V / reference_speed)^(−speed_exponent) (paper-bounded).
+    #[serde(default = "default_one")]
+    pub k_alpha: f64,
+    /// Exponent of φ in α0 (fit).
+    #[serde(default = "default_one")]
+    pub alpha_exponent: f64,
+    /// Exponent of the impact-speed ratio in α0 (fit).
+    #[serde(default)]
+    pub speed_exponent: f64,
+    /// V_ref of the speed factor (m/s).
+    #[serde(default = "default_reference_speed")]
+    pub reference_speed_mps: f64,
+    /// Entry pitch rate c_w · sin φ (rad/s) about the axis that increases α (paper-bounded).
+    #[serde(default)]
+    pub pitch_rate_coeff_radps: f64,
+    /// Partial-immersion ramp: hydrodynamic loads grow linearly with depth over this length (m).
+    #[serde(default)]
+    pub immersion_length_m: f64,
+    /// Initial spin about the major axis (rad/s); 0 in D0 so every Ω-term vanishes.
+    #[serde(default)]
+    pub initial_spin_radps: f64,
+}
+
+impl Default for EntrySettings {
+    fn default() -> Self {
+        toml::from_str("").expect("empty entry table takes every default")
+    }
+}
+
+impl EntrySettings {
+    /// The initial attack angle α0 (rad) for impact angle φ (rad) and impact speed V (m/s).
+    pub fn initial_attack_angle(&self, phi_rad: f64, impact_speed_mps: f64) -> f64 {
+        let phi_term = if self.alpha_exponent == 1.0 {
+            phi_rad
+        } else {
+            phi_rad.powf(self.alpha_exponent)
+        };
+        let speed_term = if self.speed_exponent == 0.0 {
+            1.0
+        } else {
+            (impact_speed_mps / self.reference_speed_mps).powf(-self.speed_exponent)
+        };
+        self.k_alpha * phi_term * speed_term
+    }
+
+    /// The state at t = 0 for a surface of inclination μ and azimuth ψ (rad).
+    pub fn initial_state(
+        &self,
+        impact_speed_mps: f64,
+        inclination_rad: f64,
+        azimuth_rad: f64,
+    ) -> State {
+        let phi = inclination_rad; // vertical drop: impact angle = surface inclination
+        let heading = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), azimuth_rad);
+        let tilt = |angle: f64| {
+            // Rotation about y by π/2 − angle takes the body axis x to (sin angle, 0, −cos angle).
+            heading
+                * UnitQuaternion::from_axis_angle(
+                    &Vector3::y_axis(),
+                    std::f64::consts::FRAC_PI_2 - angle,
+                )
+        };
+        let (q, vel) = match self.model {
+            EntryModel::EquivalentAttackAngle => {
+                let alpha0 = self.initial_attack_angle(phi, impact_speed_mps);
+                (tilt(alpha0), Vector3::new(0.0, 0.0, -impact_speed_mps))
+            }
+            EntryModel::NormalIncidence => {
+                let q = tilt(phi);
+                (q, impact_speed_mps * (q * Vector3::x()))
+            }
+        };
+        // Entry pitch rate about the axis that turns e away from the velocity (α grows).
+        let pitch = self.pitch_rate_coeff_radps * phi.sin();
+        let omega_body =
+            Vector3::new(self.initial_spin_radps, 0.0, 0.0) + pitch_axis_body(&q, &vel) * pitch;
+        make_state(Vector3::zeros(), vel, q, omega_body)
+    }
+}
+
+/// Body-frame unit vector about which a positive rotation increases the attack angle
+/// (unit(û × e)), or zero when the axis is along the velocity.
+fn pitch_axis_body(q: &UnitQuaternion<f64>, vel: &Vector3<f64>) -> Vector3<f64> {
+    let e = q * Vector3::x();
+    let n = vel.normalize().cross(&e);
+    if n.norm() < 1e-12 {
+        Vector3::zeros()
+    } else {
+        q.inverse_transform_vector(&n.normalize())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::dynamics::{orientation, velocity};
+
+    #[test]
+    fn default_entry_gives_attack_angle_equal_to_inclination() {
+        let s = EntrySettings::default();
+        for &mu in &[0.0, 0.1, 0.7, 1.3] {
+            for &psi in &[0.0, 1.0, 4.0] {
+                let y = s.initial_state(300.0, mu, psi);
+                let e = orientation(&y) * Vector3::x();
+                let expect = Vector3::new(mu.sin() * psi.cos(), mu.sin() * psi.sin(), -mu.cos());
+                assert!((e - expect).norm() < 1e-14, "μ={mu} ψ={psi}: {e:?}");
+                let v = velocity(&y);
+                assert_eq!(v, Vector3::new(0.0, 0.0, -300.0));
+                let alpha = e.dot(&v.normalize()).acos();
+                assert!((alpha - mu).abs() < 1e-7, "{alpha} vs {mu}");
+            }
+        }
+    }
+
+    #[test]
+    fn normal_incidence_has_zero_attack_angle() {
+        let s = EntrySettings {
+            model: EntryModel::NormalIncidence,
+            ..Default::default()
+        };
+        let y = s.initial_state(200.0, 0.4, 0.0);
+        let e = orientation(&y) * Vector3::x();
+        let v = velocity(&y);
+        assert!((v.norm() - 200.0).abs() < 1e-10);
+        assert!((e - v.normalize()).norm() < 1e-14);
+    }
+
+    #[test]
+    fn pitch_rate_turns_the_axis_away_from_the_velocity() {
+        let s = EntrySettings {
+            pitch_rate_coeff_radps: 2.0,
+            ..Default::default()
+        };
+        let mu: f64 = 0.3;
+        let y = s.initial_state(300.0, mu, 0.0);
+        let q = orientation(&y);
+        let w_e = q * crate::model::dynamics::angular_velocity(&y);
+        assert!((w_e.norm() - 2.0 * mu.sin()).abs() < 1e-12);
+        // de/dt = ω × e must increase the angle between e and the (downward) velocity.
+        let e = q * Vector3::x();
+        let de = w_e.cross(&e);
+        let v_hat = Vector3::new(0.0, 0.0, -1.0);
+        assert!(de.dot(&v_hat) < 0.0, "{de:?}");
+    }
+
+    #[test]
+    fn alpha0_knobs() {
+        let s = EntrySettings {
+            k_alpha: 2.0,
+            alpha_exponent: 2.0,
+            speed_exponent: 1.0,
+            ..Default::default()
+        };
+        let a = s.initial_attack_angle(0.3, 150.0);
+        assert!((a - 2.0 * 0.09 * 2.0).abs() < 1e-14);
+    }
+}

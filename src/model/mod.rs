@@ -1,0 +1,195 @@
+//! The STRIKE35 6-DOF model (model.md §2): coefficients, forces, torques and the water entry.
+//!
+//! Every reading the sources leave open (model.md §4, A1-A18) is a field of [`ModelSwitches`]
+//! with the D0 default of model.md §5.2; the switches are written into every output's metadata.
+
+pub mod coefficients;
+pub mod dynamics;
+pub mod entry;
+
+use serde::{Deserialize, Serialize};
+
+pub use coefficients::{CoefficientModel, Coefficients};
+pub use dynamics::{Diagnostics, Dynamics, State, STATE_LEN};
+pub use entry::{EntryModel, EntrySettings};
+
+/// A1: what the attack angle α of eqs 8-12 measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum AttackAngleConvention {
+    /// α = angle between the body axis e (tail → nose) and the body's motion through the water
+    /// (−V_r): 0 nose-first, π/2 broadside, π tail-first. D0.
+    #[default]
+    NoseFirstZero,
+    /// α = angle between e and the water-to-body velocity V_r (nose-first = π): swaps the branches.
+    FlowDirection,
+}
+
+/// A3: the direction in which a positive C_m turns the body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TorqueSign {
+    /// s_M = +1: C_m > 0 turns e away from the flow (α grows toward π/2). D0.
+    #[default]
+    BroadsideStable,
+    /// s_M = −1: C_m > 0 turns e toward the flow (α shrinks).
+    WeathercockStable,
+}
+
+impl TorqueSign {
+    pub fn factor(self) -> f64 {
+        match self {
+            TorqueSign::BroadsideStable => 1.0,
+            TorqueSign::WeathercockStable => -1.0,
+        }
+    }
+}
+
+/// A4: the reference area A of the force and torque formulas.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceArea {
+    /// A = π d²/4. D0.
+    #[default]
+    Frontal,
+    /// A = L d.
+    Planform,
+}
+
+/// A4/A5: a body length scale (torque arm, Reynolds-number length).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BodyLength {
+    /// The body length L.
+    Length,
+    /// The body diameter d.
+    Diameter,
+}
+
+/// A6: what the rotation rate Ω of eqs 8-9 is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OmegaMode {
+    /// Ω = ω·e, the spin about the major axis, rad/s. D0 (zero spin ⇒ Ω-terms vanish).
+    #[default]
+    Spin,
+    /// Ω = |ω|, rad/s.
+    TurnRate,
+    /// Ω = |ω| L / U, non-dimensional.
+    TurnRateNondimensional,
+}
+
+fn default_gravity() -> f64 {
+    9.81
+}
+fn default_water_density() -> f64 {
+    1025.0
+}
+fn default_viscosity() -> f64 {
+    1.0e-6
+}
+fn default_critical_reynolds() -> f64 {
+    1.8e7
+}
+fn default_length() -> BodyLength {
+    BodyLength::Length
+}
+fn default_cl_omega_exponent() -> f64 {
+    2.0
+}
+fn default_theta_exponent() -> f64 {
+    22.0
+}
+fn default_cm_nose_reynolds_exponent() -> f64 {
+    -0.2
+}
+fn default_one() -> f64 {
+    1.0
+}
+fn default_true() -> bool {
+    true
+}
+fn default_lift_threshold() -> f64 {
+    1e-9
+}
+
+/// The model's switches and physical constants (model.md §3-§5.2). Defaults are D0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSwitches {
+    /// g (m/s²).
+    #[serde(default = "default_gravity")]
+    pub gravity_mps2: f64,
+    /// ρ (kg/m³): 1025 sea water; 1000 for the SRI tank.
+    #[serde(default = "default_water_density")]
+    pub water_density_kgpm3: f64,
+    /// A5: kinematic viscosity ν (m²/s).
+    #[serde(default = "default_viscosity")]
+    pub kinematic_viscosity_m2ps: f64,
+    /// Re* of eqs 8-10, the paper's "critical Reynolds number".
+    #[serde(default = "default_critical_reynolds")]
+    pub critical_reynolds: f64,
+    /// Water velocity V_w in the earth frame (m/s); 0 for the paper's runs.
+    #[serde(default)]
+    pub water_velocity_mps: [f64; 3],
+    /// A1.
+    #[serde(default)]
+    pub attack_angle_convention: AttackAngleConvention,
+    /// A3.
+    #[serde(default)]
+    pub torque_sign: TorqueSign,
+    /// A4: reference area of drag, lift and torque.
+    #[serde(default)]
+    pub reference_area: ReferenceArea,
+    /// A4: torque arm of M_h.
+    #[serde(default = "default_length")]
+    pub torque_arm: BodyLength,
+    /// A5: Reynolds-number length scale L_Re.
+    #[serde(default = "default_length")]
+    pub reynolds_length: BodyLength,
+    /// A6: what Ω is.
+    #[serde(default)]
+    pub omega_mode: OmegaMode,
+    /// A6: exponent of (Re/Re*) in the Ω-term of C_l for α > π/2 (2 as printed; 0.2 if the OCR dropped a decimal).
+    #[serde(default = "default_cl_omega_exponent")]
+    pub cl_omega_exponent: f64,
+    /// A7: exponent p of θ in eq 11 (22 as printed; 2.2 if the OCR dropped a decimal).
+    #[serde(default = "default_theta_exponent")]
+    pub theta_exponent: f64,
+    /// A10: exponent of (Re/Re*) in C_m for α ≤ π/2 (−0.2 as printed, i.e. (Re*/Re)^0.2).
+    #[serde(default = "default_cm_nose_reynolds_exponent")]
+    pub cm_nose_reynolds_exponent: f64,
+    /// A11: include the gyroscopic term ω × (Jω) of Euler's equations (zero for zero spin).
+    #[serde(default = "default_true")]
+    pub gyroscopic_term: bool,
+    /// Fit knob: multiplier of C_d (issue 9; 1 leaves D0 unchanged).
+    #[serde(default = "default_one")]
+    pub k_cd: f64,
+    /// Fit knob: multiplier of C_l.
+    #[serde(default = "default_one")]
+    pub k_cl: f64,
+    /// Fit knob: multiplier of C_m for α ≤ π/2.
+    #[serde(default = "default_one")]
+    pub k_cm: f64,
+    /// Fit knob: multiplier of C_m for α > π/2.
+    #[serde(default = "default_one")]
+    pub k_cm_tail: f64,
+    /// A2: |e × û| below which the lift direction is undefined and lift and torque are set to 0.
+    #[serde(default = "default_lift_threshold")]
+    pub lift_direction_threshold: f64,
+    /// Which coefficient law: the paper's eqs 8-12 (D0) or constants (verification only).
+    #[serde(default)]
+    pub coefficients: CoefficientModel,
+    /// Hydrodynamic forces and torques on (D0); off leaves gravity and buoyancy (verification).
+    #[serde(default = "default_true")]
+    pub hydrodynamic_forces: bool,
+    /// A18: the water-entry initial state.
+    #[serde(default)]
+    pub entry: EntrySettings,
+}
+
+impl Default for ModelSwitches {
+    fn default() -> Self {
+        toml::from_str("").expect("empty model table takes every default")
+    }
+}

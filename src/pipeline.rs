@@ -1,0 +1,305 @@
+//! The run: slope sampling → integration of every member in parallel → depth slicing → statistics.
+//!
+//! Results depend only on the pipeline and its seed: members are integrated independently, the
+//! parallel map keeps member order, and every random stream is keyed by (seed, member), so thread
+//! and shard counts never change a number.
+
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::config::{Case, Pipeline, Sampling};
+use crate::integrate::{integrate, IntegrationOutcome, StopReason, TrajectoryRecorder};
+use crate::model::dynamics::{Dynamics, State};
+use crate::slicing::DepthCrossing;
+use crate::slope::{self, AzimuthMode, SlopeMember, SlopePdf};
+use crate::stats::{self, DriftStatistics};
+
+/// Which share of the members this process runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Shard {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl Default for Shard {
+    fn default() -> Self {
+        Shard { index: 0, count: 1 }
+    }
+}
+
+impl Shard {
+    /// Deterministic assignment: the g-th (case, member) pair of the run, counted over all cases
+    /// in order, belongs to shard g mod count.
+    pub fn owns(&self, global_ordinal: u64) -> bool {
+        global_ordinal % self.count as u64 == self.index as u64
+    }
+    pub fn is_whole_run(&self) -> bool {
+        self.count == 1
+    }
+}
+
+/// Options of a run that are not part of the pipeline (they never change results).
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Worker threads (None = all cores).
+    pub threads: Option<usize>,
+    pub shard: Shard,
+    /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
+    pub progress: bool,
+}
+
+/// A case's slope ensemble.
+#[derive(Debug, Clone)]
+pub struct CaseEnsemble {
+    /// Every member of the case (also those of other shards).
+    pub members: Vec<SlopeMember>,
+    /// Quadrature only: P_i of the I slope intervals.
+    pub interval_probabilities: Option<Vec<f64>>,
+    /// Quadrature only: F(s_max), the probability the grid covers.
+    pub covered_probability: Option<f64>,
+}
+
+/// Build a case's members (slope sampling stage).
+pub fn case_ensemble(case: &Case) -> CaseEnsemble {
+    let pdf = SlopePdf::new(case.peakedness_n).expect("peakedness validated in config");
+    match case.sampling {
+        Sampling::Quadrature { intervals, s_max } => {
+            let q = slope::quadrature_ensemble(&pdf, case.slope_sigma, s_max, intervals, case.azimuth_rad);
+            CaseEnsemble {
+                members: q.members,
+                interval_probabilities: Some(q.interval_probabilities),
+                covered_probability: Some(q.covered_probability),
+            }
+        }
+        Sampling::MonteCarlo { members, seed } => {
+            let azimuth = if case.random_azimuth {
+                AzimuthMode::Uniform
+            } else {
+                AzimuthMode::Fixed(case.azimuth_rad)
+            };
+            CaseEnsemble {
+                members: slope::monte_carlo_ensemble(&pdf, case.slope_sigma, members, seed, azimuth),
+                interval_probabilities: None,
+                covered_probability: None,
+            }
+        }
+    }
+}
+
+/// One member's result.
+#[derive(Debug, Clone)]
+pub struct MemberResult {
+    pub case_index: usize,
+    pub member: SlopeMember,
+    pub stop_reason: StopReason,
+    /// One per requested depth.
+    pub crossings: Vec<Option<DepthCrossing>>,
+    pub t_final_s: f64,
+    pub final_state: State,
+    pub steps_accepted: u64,
+    pub steps_rejected: u64,
+    pub rhs_evaluations: u64,
+    /// Full-rate (or decimated) trajectory, when MCAP wants it.
+    pub trajectory: Option<Vec<(f64, State)>>,
+}
+
+impl MemberResult {
+    /// Drift at depth index `d`, or None when not reached.
+    pub fn drift_m(&self, d: usize) -> Option<f64> {
+        self.crossings[d].as_ref().map(|c| c.drift_m())
+    }
+}
+
+/// Integrate one member of a case (integration + slicing stages).
+pub fn simulate_member(
+    dynamics: &Dynamics,
+    pipeline: &Pipeline,
+    case_index: usize,
+    member: &SlopeMember,
+    record_every: Option<usize>,
+) -> MemberResult {
+    let case = &pipeline.cases[case_index];
+    let y0 = dynamics
+        .switches()
+        .entry
+        .initial_state(case.impact_speed_mps, member.inclination_rad, member.azimuth_rad);
+    let f = &pipeline.file;
+    let (outcome, trajectory): (IntegrationOutcome, _) = match record_every {
+        Some(every) => {
+            let mut rec = TrajectoryRecorder::new(every);
+            let o = integrate(dynamics, y0, &f.depths_m, &f.integrator, &f.stopping, &mut rec);
+            (o, Some(rec.finish()))
+        }
+        None => (integrate(dynamics, y0, &f.depths_m, &f.integrator, &f.stopping, &mut ()), None),
+    };
+    MemberResult {
+        case_index,
+        member: *member,
+        stop_reason: outcome.stop_reason,
+        crossings: outcome.crossings,
+        t_final_s: outcome.t_final_s,
+        final_state: outcome.final_state,
+        steps_accepted: outcome.steps_accepted,
+        steps_rejected: outcome.steps_rejected,
+        rhs_evaluations: outcome.rhs_evaluations,
+        trajectory,
+    }
+}
+
+/// A case's members (of this shard) and, for a whole run, its statistics per depth.
+#[derive(Debug, Clone)]
+pub struct CaseResult {
+    pub case: Case,
+    pub ensemble: CaseEnsemble,
+    /// This shard's members, in member order.
+    pub members: Vec<MemberResult>,
+    /// One per depth; empty for a partial shard (statistics need every member: `wavestrike stats`).
+    pub statistics: Vec<DriftStatistics>,
+}
+
+/// Wall time spent in each stage.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct StageTimings {
+    pub slope_sampling_s: f64,
+    pub integration_s: f64,
+    pub slicing_s: f64,
+    pub statistics_s: f64,
+    /// Per sink, filled by the sinks.
+    pub sinks_s: Vec<(String, f64)>,
+}
+
+/// Everything a run produced, for the sinks.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub cases: Vec<CaseResult>,
+    pub shard: Shard,
+    pub timings: StageTimings,
+    pub members_integrated: u64,
+    pub steps_accepted: u64,
+}
+
+/// Derive an independent seed for a sub-stream (SplitMix64 of the parts).
+pub fn derive_seed(seed: u64, parts: &[u64]) -> u64 {
+    let mut z = seed;
+    for &p in parts {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15).wrapping_add(p.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+    }
+    z
+}
+
+/// Statistics of one case at every depth from the drifts of all its members.
+pub fn case_statistics(
+    pipeline: &Pipeline,
+    case_index: usize,
+    ensemble: &CaseEnsemble,
+    drift_by_depth: &[Vec<Option<f64>>],
+) -> Vec<DriftStatistics> {
+    let opts = &pipeline.file.statistics;
+    drift_by_depth
+        .iter()
+        .enumerate()
+        .map(|(d, drift)| match &ensemble.interval_probabilities {
+            Some(p) => stats::quadrature_statistics(drift, p, opts)
+                .expect("one drift per member and one probability per interval"),
+            None => {
+                let seed = match pipeline.cases[case_index].sampling {
+                    Sampling::MonteCarlo { seed, .. } => seed,
+                    Sampling::Quadrature { .. } => pipeline.file.seed,
+                };
+                stats::monte_carlo_statistics(drift, opts, derive_seed(seed, &[case_index as u64, d as u64]))
+            }
+        })
+        .collect()
+}
+
+/// Run the pipeline (or one shard of it).
+pub fn run(pipeline: &Pipeline, options: &RunOptions) -> Result<RunResult, rayon::ThreadPoolBuildError> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = options.threads {
+        builder = builder.num_threads(n);
+    }
+    let pool = builder.build()?;
+    Ok(pool.install(|| run_in_pool(pipeline, options)))
+}
+
+fn run_in_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {
+    let mut timings = StageTimings::default();
+    let t0 = Instant::now();
+    let ensembles: Vec<CaseEnsemble> = pipeline.cases.iter().map(case_ensemble).collect();
+    // The work list: (case, member) pairs owned by this shard, in run order.
+    let mut work = Vec::new();
+    let mut ordinal = 0u64;
+    for (ci, e) in ensembles.iter().enumerate() {
+        for m in &e.members {
+            if options.shard.owns(ordinal) {
+                work.push((ci, *m));
+            }
+            ordinal += 1;
+        }
+    }
+    timings.slope_sampling_s = t0.elapsed().as_secs_f64();
+
+    let dynamics = Dynamics::new(&pipeline.body, &pipeline.file.model);
+    let mcap = &pipeline.file.outputs.mcap;
+    let t1 = Instant::now();
+    let progress = if options.progress {
+        indicatif::ProgressBar::new(work.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    progress.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} integrating {pos}/{len} members [{elapsed_precise}] {wide_bar} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let results: Vec<MemberResult> = work
+        .par_iter()
+        .map(|(ci, m)| {
+            let record = (mcap.enabled && mcap.members.includes(m.index)).then_some(mcap.decimation as usize);
+            let r = simulate_member(&dynamics, pipeline, *ci, m, record);
+            progress.inc(1);
+            r
+        })
+        .collect();
+    progress.finish_and_clear();
+    let integration = t1.elapsed();
+
+    // Slicing: the crossings were located inside the step loop; gathering them per depth is this stage.
+    let t2 = Instant::now();
+    let depths = pipeline.depths_m().len();
+    let mut by_case: Vec<Vec<MemberResult>> = vec![Vec::new(); pipeline.cases.len()];
+    let mut steps = 0u64;
+    let members_integrated = results.len() as u64;
+    for r in results {
+        steps += r.steps_accepted;
+        by_case[r.case_index].push(r);
+    }
+    let drift_tables: Vec<Vec<Vec<Option<f64>>>> = by_case
+        .iter()
+        .map(|members| (0..depths).map(|d| members.iter().map(|m| m.drift_m(d)).collect()).collect())
+        .collect();
+    timings.slicing_s = t2.elapsed().as_secs_f64();
+    timings.integration_s = integration.as_secs_f64();
+
+    let t3 = Instant::now();
+    let mut cases = Vec::with_capacity(pipeline.cases.len());
+    for (ci, ((members, ensemble), drift)) in by_case.into_iter().zip(ensembles).zip(drift_tables).enumerate() {
+        let statistics = if options.shard.is_whole_run() {
+            case_statistics(pipeline, ci, &ensemble, &drift)
+        } else {
+            Vec::new()
+        };
+        cases.push(CaseResult { case: pipeline.cases[ci].clone(), ensemble, members, statistics });
+    }
+    timings.statistics_s = t3.elapsed().as_secs_f64();
+    RunResult { cases, shard: options.shard, timings, members_integrated, steps_accepted: steps }
+}
+
+/// Seconds of a duration, for timing tables.
+pub fn seconds(d: Duration) -> f64 {
+    d.as_secs_f64()
+}

@@ -1,0 +1,403 @@
+//! The dynamics against what can be known exactly: closed-form solutions, conservation laws,
+//! symmetry and convergence order (issue 2, "Verification").
+
+use nalgebra::Vector3;
+use wavestrike::body::BodySpec;
+use wavestrike::fixtures::{self, PAPER_DEPTHS_M, REFERENCE_SLOPES};
+use wavestrike::integrate::{
+    integrate, IntegratorSettings, Method, StopReason, StopSettings, TrajectoryRecorder,
+};
+use wavestrike::model::dynamics::{angular_velocity, make_state, orientation, Dynamics, State};
+use wavestrike::model::{CoefficientModel, ModelSwitches};
+
+fn mk84() -> BodySpec {
+    BodySpec::preset("mk84").unwrap()
+}
+
+fn run(
+    dynamics: &Dynamics,
+    y0: State,
+    depths: &[f64],
+    settings: &IntegratorSettings,
+) -> wavestrike::integrate::IntegrationOutcome {
+    integrate(
+        dynamics,
+        y0,
+        depths,
+        settings,
+        &StopSettings::default(),
+        &mut (),
+    )
+}
+
+fn rk4(dt: f64) -> IntegratorSettings {
+    IntegratorSettings {
+        method: Method::Rk4,
+        rk4_dt_s: dt,
+        ..Default::default()
+    }
+}
+
+fn dp(rtol: f64) -> IntegratorSettings {
+    IntegratorSettings {
+        method: Method::Dp54,
+        rtol,
+        atol: rtol,
+        ..Default::default()
+    }
+}
+
+fn drifts(o: &wavestrike::integrate::IntegrationOutcome) -> Vec<f64> {
+    o.crossings
+        .iter()
+        .map(|c| c.as_ref().expect("depth reached").drift_m())
+        .collect()
+}
+
+#[test]
+fn without_hydrodynamics_the_body_falls_under_gravity_minus_buoyancy() {
+    let body = mk84();
+    let switches = ModelSwitches {
+        hydrodynamic_forces: false,
+        ..Default::default()
+    };
+    let dynamics = Dynamics::new(&body, &switches);
+    let g = switches.gravity_mps2;
+    let a = (body.mass_kg - switches.water_density_kgpm3 * body.volume_m3) * g / body.mass_kg;
+    let v0 = 300.0;
+    let y0 = switches.entry.initial_state(v0, 0.3, 0.7);
+    for settings in [rk4(1e-4), dp(1e-8)] {
+        let o = run(&dynamics, y0, &PAPER_DEPTHS_M, &settings);
+        assert_eq!(o.stop_reason, StopReason::ReachedDeepestDepth);
+        for c in o.crossings.iter().map(|c| c.unwrap()) {
+            let t = (-v0 + (v0 * v0 + 2.0 * a * c.depth_m).sqrt()) / a;
+            assert!(
+                (c.t_s - t).abs() < 1e-10 * t,
+                "{settings:?}: t {} vs {t}",
+                c.t_s
+            );
+            let w = -(v0 + a * t);
+            assert!(
+                (c.state[5] - w).abs() < 1e-9 * w.abs(),
+                "vz {} vs {w}",
+                c.state[5]
+            );
+            assert!(c.drift_m() < 1e-12, "vertical fall drifts {}", c.drift_m());
+            assert!(
+                (c.state[2] + c.depth_m).abs() < 1e-9,
+                "crossing is on z = -H: {}",
+                c.state[2]
+            );
+        }
+    }
+}
+
+#[test]
+fn constant_axial_drag_matches_the_quadratic_drag_solution() {
+    let body = mk84();
+    let cd = 0.03;
+    let switches = ModelSwitches {
+        coefficients: CoefficientModel::Constant {
+            cd,
+            cl: 0.0,
+            cm: 0.0,
+        },
+        ..Default::default()
+    };
+    let dynamics = Dynamics::new(&body, &switches);
+    let rho = switches.water_density_kgpm3;
+    let area = std::f64::consts::PI * body.diameter_m.powi(2) / 4.0;
+    let g1 = (body.mass_kg - rho * body.volume_m3) * switches.gravity_mps2 / body.mass_kg;
+    let k = rho * cd * area / (2.0 * body.mass_kg);
+    let vt = (g1 / k).sqrt();
+    let v0 = 300.0;
+    // dv/dt = g' − k v² from v0 > v_t: depth x(t) = ln(sinh(v_t k t + c)/sinh c)/k, c = atanh(v_t/v0).
+    let c = (vt / v0).atanh();
+    let y0 = switches.entry.initial_state(v0, 0.0, 0.0);
+    for settings in [rk4(1e-4), dp(1e-9)] {
+        let o = run(&dynamics, y0, &PAPER_DEPTHS_M, &settings);
+        assert_eq!(o.stop_reason, StopReason::ReachedDeepestDepth);
+        for x in o.crossings.iter().map(|x| x.unwrap()) {
+            let t = ((c.sinh() * (k * x.depth_m).exp()).asinh() - c) / (vt * k);
+            let v = vt / (vt * k * t + c).tanh();
+            assert!(
+                (x.t_s - t).abs() < 1e-9 * t,
+                "{:?} H={}: t {} vs {t}",
+                settings.method,
+                x.depth_m,
+                x.t_s
+            );
+            assert!(
+                (-x.state[5] - v).abs() < 1e-8 * v,
+                "speed {} vs {v}",
+                -x.state[5]
+            );
+        }
+    }
+}
+
+#[test]
+fn torque_free_rotation_conserves_angular_momentum_and_energy() {
+    let body = mk84();
+    let switches = ModelSwitches {
+        hydrodynamic_forces: false,
+        ..Default::default()
+    };
+    let dynamics = Dynamics::new(&body, &switches);
+    let (j1, j2) = dynamics.inertia();
+    let q0 = orientation(&switches.entry.initial_state(1.0, 0.4, 0.2));
+    let y0 = make_state(
+        Vector3::zeros(),
+        Vector3::zeros(),
+        q0,
+        Vector3::new(3.0, 1.0, -2.0),
+    );
+    let momentum = |y: &State| {
+        let w = angular_velocity(y);
+        orientation(y) * Vector3::new(j1 * w.x, j2 * w.y, j2 * w.z)
+    };
+    let energy = |y: &State| {
+        let w = angular_velocity(y);
+        0.5 * (j1 * w.x * w.x + j2 * (w.y * w.y + w.z * w.z))
+    };
+    let stop = StopSettings {
+        max_time_s: 3.0,
+        min_speed_mps: 0.0,
+    };
+    for (settings, tol) in [(rk4(1e-4), 1e-10), (dp(1e-10), 1e-8)] {
+        let mut rec = TrajectoryRecorder::new(1);
+        let o = integrate(&dynamics, y0, &[1e9], &settings, &stop, &mut rec);
+        assert_eq!(o.stop_reason, StopReason::TimeLimit);
+        let samples = rec.finish();
+        assert!(samples.len() > 100);
+        let (l0, e0) = (momentum(&y0), energy(&y0));
+        for (t, y) in &samples {
+            assert!(
+                (momentum(y) - l0).norm() < tol * l0.norm(),
+                "{:?} t={t}: L drift",
+                settings.method
+            );
+            assert!(
+                (energy(y) - e0).abs() < tol * e0,
+                "{:?} t={t}: E drift",
+                settings.method
+            );
+        }
+        assert!((o.t_final_s - 3.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn quaternion_stays_unit_without_renormalisation() {
+    let dynamics = fixtures::d0_dynamics();
+    let y0 = fixtures::reference_initial_state(1.0, 0.0);
+    // Unrenormalised, the norm drifts only by the accumulated local error; renormalised (the
+    // default) it is unit to round-off.
+    for (settings, tol) in [
+        (
+            IntegratorSettings {
+                renormalise_quaternion: false,
+                ..rk4(1e-4)
+            },
+            1e-7,
+        ),
+        (
+            IntegratorSettings {
+                renormalise_quaternion: false,
+                ..dp(1e-8)
+            },
+            1e-6,
+        ),
+        (rk4(1e-4), 1e-14),
+        (dp(1e-8), 1e-14),
+    ] {
+        let mut rec = TrajectoryRecorder::new(1);
+        integrate(
+            &dynamics,
+            y0,
+            &PAPER_DEPTHS_M,
+            &settings,
+            &StopSettings::default(),
+            &mut rec,
+        );
+        for (t, y) in rec.finish() {
+            let n = (y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9]).sqrt();
+            assert!((n - 1.0).abs() < tol, "{settings:?} t={t}: |q| = {n}");
+        }
+    }
+}
+
+#[test]
+fn flat_surface_gives_zero_drift_at_every_depth() {
+    let dynamics = fixtures::d0_dynamics();
+    for settings in [rk4(1e-4), dp(1e-8)] {
+        for &psi in &[0.0, 2.0] {
+            let o = run(
+                &dynamics,
+                fixtures::reference_initial_state(0.0, psi),
+                &PAPER_DEPTHS_M,
+                &settings,
+            );
+            assert_eq!(o.stop_reason, StopReason::ReachedDeepestDepth);
+            for r in drifts(&o) {
+                assert!(r < 1e-12, "μ = 0 drifts {r} m");
+            }
+        }
+    }
+}
+
+#[test]
+fn rotating_the_slope_azimuth_rotates_the_drift_and_keeps_its_length() {
+    let dynamics = fixtures::d0_dynamics();
+    // Tight tolerance: the tumbling dynamics amplify integration error (not round-off) by ~10³.
+    let settings = dp(1e-11);
+    let base = run(
+        &dynamics,
+        fixtures::reference_initial_state(1.0, 0.0),
+        &PAPER_DEPTHS_M,
+        &settings,
+    );
+    for &psi in &[0.9, 2.5, -1.2] {
+        let o = run(
+            &dynamics,
+            fixtures::reference_initial_state(1.0, psi),
+            &PAPER_DEPTHS_M,
+            &settings,
+        );
+        for (a, b) in base.crossings.iter().zip(&o.crossings) {
+            let (a, b) = (a.unwrap(), b.unwrap());
+            let scale = a.drift_m().max(1.0);
+            assert!(
+                (a.drift_m() - b.drift_m()).abs() < 1e-7 * scale,
+                "H={}: {} vs {}",
+                a.depth_m,
+                a.drift_m(),
+                b.drift_m()
+            );
+            let (c, s) = (psi.cos(), psi.sin());
+            let (xr, yr) = (
+                c * a.state[0] - s * a.state[1],
+                s * a.state[0] + c * a.state[1],
+            );
+            assert!(
+                (xr - b.state[0]).abs() < 1e-7 * scale && (yr - b.state[1]).abs() < 1e-7 * scale
+            );
+        }
+        // Motion stays in the vertical plane of the azimuth (zero spin, A21).
+        let c = o.crossings.last().unwrap().unwrap();
+        let cross = psi.cos() * c.state[1] - psi.sin() * c.state[0];
+        assert!(
+            cross.abs() < 1e-6 * c.drift_m().max(1.0),
+            "out of plane by {cross}"
+        );
+    }
+}
+
+#[test]
+fn rk4_error_decays_at_fourth_order() {
+    let dynamics = fixtures::d0_dynamics();
+    // A smooth stretch: before 12.2 m the attack angle stays between 11° and 40°, away from the
+    // coefficient law's kinks at α = 0 (α^1.8) and α = π/2 ((α − π/2)^0.7).
+    let y0 = fixtures::reference_initial_state(1.0, 0.0);
+    let depths = [6.0, 12.2];
+    let reference = run(&dynamics, y0, &depths, &rk4(2.5e-6));
+    let err = |dt: f64| {
+        let o = run(&dynamics, y0, &depths, &rk4(dt));
+        o.crossings
+            .iter()
+            .zip(&reference.crossings)
+            .map(|(a, b)| {
+                (a.unwrap().state[0] - b.unwrap().state[0]).abs()
+                    + (a.unwrap().t_s - b.unwrap().t_s).abs()
+            })
+            .sum::<f64>()
+    };
+    let (e1, e2, e3) = (err(8e-4), err(4e-4), err(2e-4));
+    let (o1, o2) = ((e1 / e2).log2(), (e2 / e3).log2());
+    assert!(
+        o1 > 3.5 && o1 < 4.6 && o2 > 3.5 && o2 < 4.6,
+        "observed orders {o1:.2}, {o2:.2} (errors {e1:e} {e2:e} {e3:e})"
+    );
+}
+
+#[test]
+fn dp54_converges_as_the_tolerance_shrinks() {
+    let dynamics = fixtures::d0_dynamics();
+    let y0 = fixtures::reference_initial_state(1.0, 0.0);
+    let reference = drifts(&run(&dynamics, y0, &PAPER_DEPTHS_M, &dp(1e-12)));
+    let err = |rtol: f64| {
+        let d = drifts(&run(&dynamics, y0, &PAPER_DEPTHS_M, &dp(rtol)));
+        d.iter()
+            .zip(&reference)
+            .map(|(a, b)| ((a - b) / b).abs())
+            .fold(0.0, f64::max)
+    };
+    let errors: Vec<f64> = [1e-5, 1e-7, 1e-9].iter().map(|&r| err(r)).collect();
+    assert!(errors[0] > errors[1] && errors[1] > errors[2], "{errors:?}");
+    assert!(errors[2] < 1e-5, "{errors:?}");
+}
+
+#[test]
+fn rk4_and_dp54_agree_on_the_reference_members() {
+    let dynamics = fixtures::d0_dynamics();
+    for &s in &REFERENCE_SLOPES {
+        let y0 = fixtures::reference_initial_state(s, 0.0);
+        let a = run(&dynamics, y0, &PAPER_DEPTHS_M, &rk4(1e-5));
+        let b = run(&dynamics, y0, &PAPER_DEPTHS_M, &dp(1e-10));
+        for (ra, rb) in drifts(&a).iter().zip(drifts(&b)) {
+            assert!(
+                (ra - rb).abs() <= 1e-6 * rb.abs().max(1e-3),
+                "s = {s}: RK4 {ra} vs DP5(4) {rb}"
+            );
+        }
+    }
+}
+
+#[test]
+fn d0_reference_member_reaches_every_depth_with_drift_growing_with_depth() {
+    let dynamics = fixtures::d0_dynamics();
+    let o = run(
+        &dynamics,
+        fixtures::reference_initial_state(1.0, 0.0),
+        &PAPER_DEPTHS_M,
+        &dp(1e-8),
+    );
+    assert_eq!(o.stop_reason, StopReason::ReachedDeepestDepth);
+    let d = drifts(&o);
+    assert!(d.windows(2).all(|w| w[1] > w[0]), "{d:?}");
+    assert!(d[0] > 0.0);
+}
+
+#[test]
+fn non_finite_state_is_a_stop_reason_not_a_panic() {
+    let dynamics = fixtures::d0_dynamics();
+    let mut y0 = fixtures::reference_initial_state(1.0, 0.0);
+    y0[3] = f64::NAN;
+    for settings in [rk4(1e-4), dp(1e-8)] {
+        let o = run(&dynamics, y0, &PAPER_DEPTHS_M, &settings);
+        assert_eq!(o.stop_reason, StopReason::NonFiniteState);
+        assert!(o.stop_reason.is_failure());
+        assert!(o.crossings.iter().all(|c| c.is_none()));
+    }
+}
+
+#[test]
+fn time_limit_and_speed_stall_stop_the_member() {
+    let dynamics = fixtures::d0_dynamics();
+    let y0 = fixtures::reference_initial_state(1.0, 0.0);
+    let stop = StopSettings {
+        max_time_s: 0.05,
+        ..Default::default()
+    };
+    let o = integrate(&dynamics, y0, &PAPER_DEPTHS_M, &dp(1e-8), &stop, &mut ());
+    assert_eq!(o.stop_reason, StopReason::TimeLimit);
+    assert!((o.t_final_s - 0.05).abs() < 1e-12);
+    assert!(o.crossings[0].is_some() && o.crossings[1].is_none());
+    let stop = StopSettings {
+        min_speed_mps: 250.0,
+        ..Default::default()
+    };
+    let o = integrate(&dynamics, y0, &PAPER_DEPTHS_M, &dp(1e-8), &stop, &mut ());
+    assert_eq!(o.stop_reason, StopReason::SpeedStall);
+    assert!(!o.stop_reason.is_failure());
+}

@@ -153,7 +153,9 @@ pub struct McapOutput {
     pub chunk_size_bytes: u64,
 }
 
-fn de_member_selection<'de, D: serde::Deserializer<'de>>(d: D) -> Result<MemberSelection, D::Error> {
+fn de_member_selection<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<MemberSelection, D::Error> {
     #[derive(Deserialize)]
     #[serde(untagged)]
     enum Raw {
@@ -280,9 +282,18 @@ pub enum ConfigError {
     #[error("{file}: {message}")]
     Parse { file: String, message: String },
     #[error("{file}: `{key}` = {value} is out of range: allowed {allowed}")]
-    OutOfRange { file: String, key: String, value: String, allowed: String },
+    OutOfRange {
+        file: String,
+        key: String,
+        value: String,
+        allowed: String,
+    },
     #[error("{file}: `{key}`: {message}")]
-    Invalid { file: String, key: String, message: String },
+    Invalid {
+        file: String,
+        key: String,
+        message: String,
+    },
 }
 
 struct Checker<'a> {
@@ -312,7 +323,11 @@ impl Checker<'_> {
         self.range(key, v, v > 0.0 && v < 1.0, "0 < value < 1")
     }
     fn invalid(&self, key: &str, message: impl Into<String>) -> ConfigError {
-        ConfigError::Invalid { file: self.file.to_string(), key: key.to_string(), message: message.into() }
+        ConfigError::Invalid {
+            file: self.file.to_string(),
+            key: key.to_string(),
+            message: message.into(),
+        }
     }
     fn count(&self, key: &str, v: u64, min: u64, max: u64) -> Result<(), ConfigError> {
         if v >= min && v <= max {
@@ -332,8 +347,10 @@ impl Pipeline {
     /// Read and validate a pipeline file.
     pub fn from_path(path: &Path) -> Result<Pipeline, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::Read { file: name.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+            file: name.clone(),
+            message: e.to_string(),
+        })?;
         Pipeline::from_toml(&text, &name)
     }
 
@@ -345,21 +362,35 @@ impl Pipeline {
 
     /// Parse and validate TOML text; `source_name` is used in messages.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Pipeline, ConfigError> {
-        let file: PipelineFile = toml::from_str(text)
-            .map_err(|e| ConfigError::Parse { file: source_name.to_string(), message: e.to_string() })?;
+        let file: PipelineFile = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            file: source_name.to_string(),
+            message: e.to_string(),
+        })?;
         Pipeline::from_file(file, text.to_string(), source_name)
     }
 
     /// Validate an already-parsed pipeline.
-    pub fn from_file(file: PipelineFile, source_toml: String, source_name: &str) -> Result<Pipeline, ConfigError> {
+    pub fn from_file(
+        file: PipelineFile,
+        source_toml: String,
+        source_name: &str,
+    ) -> Result<Pipeline, ConfigError> {
         let c = Checker { file: source_name };
         if file.name.trim().is_empty()
-            || !file.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+            || !file
+                .name
+                .chars()
+                .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
         {
             return Err(c.invalid("name", "must be non-empty ASCII letters, digits, '-', '_' or '.' (it names the output directory)"));
         }
         // Depths.
-        c.count("depths_m (length)", file.depths_m.len() as u64, 1, MAX_DEPTHS as u64)?;
+        c.count(
+            "depths_m (length)",
+            file.depths_m.len() as u64,
+            1,
+            MAX_DEPTHS as u64,
+        )?;
         for (i, &d) in file.depths_m.iter().enumerate() {
             c.positive(&format!("depths_m[{i}]"), d)?;
             if i > 0 && d <= file.depths_m[i - 1] {
@@ -374,22 +405,45 @@ impl Pipeline {
         let body = resolve_body(&file.body, &c)?;
         validate_model(&file.model, &c)?;
         validate_integrator(&file.integrator, &c)?;
-        c.range("stopping.min_speed_mps", file.stopping.min_speed_mps, file.stopping.min_speed_mps >= 0.0, "a finite number >= 0")?;
+        c.range(
+            "stopping.min_speed_mps",
+            file.stopping.min_speed_mps,
+            file.stopping.min_speed_mps >= 0.0,
+            "a finite number >= 0",
+        )?;
         c.positive("stopping.max_time_s", file.stopping.max_time_s)?;
         c.positive("ensemble.s_max", file.ensemble.s_max)?;
-        c.count("ensemble.intervals", file.ensemble.intervals as u64, 1, MAX_MEMBERS_PER_CASE as u64 - 1)?;
+        c.count(
+            "ensemble.intervals",
+            file.ensemble.intervals as u64,
+            1,
+            MAX_MEMBERS_PER_CASE as u64 - 1,
+        )?;
         c.finite("ensemble.azimuth_deg", file.ensemble.azimuth_deg)?;
         validate_statistics(&file.statistics, &c)?;
         let mc = &file.outputs.mcap;
-        c.count("outputs.mcap.decimation", mc.decimation as u64, 1, u32::MAX as u64)?;
-        c.count("outputs.mcap.chunk_size_bytes", mc.chunk_size_bytes, 1024, 1 << 30)?;
+        c.count(
+            "outputs.mcap.decimation",
+            mc.decimation as u64,
+            1,
+            u32::MAX as u64,
+        )?;
+        c.count(
+            "outputs.mcap.chunk_size_bytes",
+            mc.chunk_size_bytes,
+            1024,
+            1 << 30,
+        )?;
 
         c.count("cases (length)", file.cases.len() as u64, 1, 10_000)?;
         let mut cases = Vec::with_capacity(file.cases.len());
         for (i, cc) in file.cases.iter().enumerate() {
             let k = |f: &str| format!("cases[{i}].{f}");
             if cc.name.trim().is_empty()
-                || !cc.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+                || !cc
+                    .name
+                    .chars()
+                    .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
             {
                 return Err(c.invalid(&k("name"), "must be non-empty ASCII letters, digits, '-', '_' or '.' (it names output files)"));
             }
@@ -397,19 +451,40 @@ impl Pipeline {
                 return Err(c.invalid(&k("name"), format!("duplicate case name `{}`", cc.name)));
             }
             c.positive(&k("impact_speed_mps"), cc.impact_speed_mps)?;
-            c.range(&k("peakedness_n"), cc.peakedness_n, cc.peakedness_n > 1.0, "a finite number > 1")?;
+            c.range(
+                &k("peakedness_n"),
+                cc.peakedness_n,
+                cc.peakedness_n > 1.0,
+                "a finite number > 1",
+            )?;
             c.positive(&k("slope_sigma"), cc.slope_sigma)?;
             let sampling = match cc.monte_carlo_members {
                 Some(n) => {
-                    c.count(&k("monte_carlo_members"), n as u64, 1, MAX_MEMBERS_PER_CASE as u64)?;
+                    c.count(
+                        &k("monte_carlo_members"),
+                        n as u64,
+                        1,
+                        MAX_MEMBERS_PER_CASE as u64,
+                    )?;
                     if cc.intervals.is_some() || cc.s_max.is_some() {
-                        return Err(c.invalid(&k("monte_carlo_members"), "a Monte Carlo case takes no `intervals` or `s_max`"));
+                        return Err(c.invalid(
+                            &k("monte_carlo_members"),
+                            "a Monte Carlo case takes no `intervals` or `s_max`",
+                        ));
                     }
-                    Sampling::MonteCarlo { members: n, seed: cc.seed.unwrap_or(file.seed) }
+                    Sampling::MonteCarlo {
+                        members: n,
+                        seed: cc.seed.unwrap_or(file.seed),
+                    }
                 }
                 None => {
                     let intervals = cc.intervals.unwrap_or(file.ensemble.intervals);
-                    c.count(&k("intervals"), intervals as u64, 1, MAX_MEMBERS_PER_CASE as u64 - 1)?;
+                    c.count(
+                        &k("intervals"),
+                        intervals as u64,
+                        1,
+                        MAX_MEMBERS_PER_CASE as u64 - 1,
+                    )?;
                     let s_max = cc.s_max.unwrap_or(file.ensemble.s_max);
                     c.positive(&k("s_max"), s_max)?;
                     Sampling::Quadrature { intervals, s_max }
@@ -436,7 +511,13 @@ impl Pipeline {
                 });
             }
         }
-        Ok(Pipeline { file, source_toml, source_name: source_name.to_string(), body, cases })
+        Ok(Pipeline {
+            file,
+            source_toml,
+            source_name: source_name.to_string(),
+            body,
+            cases,
+        })
     }
 
     /// Hex SHA-256 of the pipeline text: identifies a run's configuration.
@@ -498,8 +579,16 @@ fn validate_model(m: &ModelSwitches, c: &Checker) -> Result<(), ConfigError> {
     }
     c.finite("model.cl_omega_exponent", m.cl_omega_exponent)?;
     c.positive("model.theta_exponent", m.theta_exponent)?;
-    c.finite("model.cm_nose_reynolds_exponent", m.cm_nose_reynolds_exponent)?;
-    for (key, v) in [("model.k_cd", m.k_cd), ("model.k_cl", m.k_cl), ("model.k_cm", m.k_cm), ("model.k_cm_tail", m.k_cm_tail)] {
+    c.finite(
+        "model.cm_nose_reynolds_exponent",
+        m.cm_nose_reynolds_exponent,
+    )?;
+    for (key, v) in [
+        ("model.k_cd", m.k_cd),
+        ("model.k_cl", m.k_cl),
+        ("model.k_cm", m.k_cm),
+        ("model.k_cm_tail", m.k_cm_tail),
+    ] {
         c.range(key, v, v >= 0.0, "a finite number >= 0")?;
     }
     c.open_unit("model.lift_direction_threshold", m.lift_direction_threshold)?;
@@ -509,12 +598,25 @@ fn validate_model(m: &ModelSwitches, c: &Checker) -> Result<(), ConfigError> {
         c.finite("model.coefficients.cm", cm)?;
     }
     let e = &m.entry;
-    c.range("model.entry.k_alpha", e.k_alpha, e.k_alpha >= 0.0, "a finite number >= 0")?;
+    c.range(
+        "model.entry.k_alpha",
+        e.k_alpha,
+        e.k_alpha >= 0.0,
+        "a finite number >= 0",
+    )?;
     c.positive("model.entry.alpha_exponent", e.alpha_exponent)?;
     c.finite("model.entry.speed_exponent", e.speed_exponent)?;
     c.positive("model.entry.reference_speed_mps", e.reference_speed_mps)?;
-    c.finite("model.entry.pitch_rate_coeff_radps", e.pitch_rate_coeff_radps)?;
-    c.range("model.entry.immersion_length_m", e.immersion_length_m, e.immersion_length_m >= 0.0, "a finite number >= 0")?;
+    c.finite(
+        "model.entry.pitch_rate_coeff_radps",
+        e.pitch_rate_coeff_radps,
+    )?;
+    c.range(
+        "model.entry.immersion_length_m",
+        e.immersion_length_m,
+        e.immersion_length_m >= 0.0,
+        "a finite number >= 0",
+    )?;
     c.finite("model.entry.initial_spin_radps", e.initial_spin_radps)?;
     Ok(())
 }
@@ -527,7 +629,10 @@ fn validate_integrator(s: &IntegratorSettings, c: &Checker) -> Result<(), Config
     c.positive("integrator.max_step_s", s.max_step_s)?;
     c.positive("integrator.min_step_s", s.min_step_s)?;
     if s.min_step_s > s.max_step_s {
-        return Err(c.invalid("integrator.min_step_s", "must not exceed integrator.max_step_s"));
+        return Err(c.invalid(
+            "integrator.min_step_s",
+            "must not exceed integrator.max_step_s",
+        ));
     }
     c.open_unit("integrator.safety_factor", s.safety_factor)?;
     c.count("integrator.max_steps", s.max_steps, 1, u64::MAX)?;
@@ -536,8 +641,18 @@ fn validate_integrator(s: &IntegratorSettings, c: &Checker) -> Result<(), Config
 }
 
 fn validate_statistics(s: &StatsOptions, c: &Checker) -> Result<(), ConfigError> {
-    c.range("statistics.clearance_radius_m", s.clearance_radius_m, s.clearance_radius_m >= 0.0, "a finite number >= 0")?;
-    c.count("statistics.bootstrap_resamples", s.bootstrap_resamples as u64, 0, 1_000_000)?;
+    c.range(
+        "statistics.clearance_radius_m",
+        s.clearance_radius_m,
+        s.clearance_radius_m >= 0.0,
+        "a finite number >= 0",
+    )?;
+    c.count(
+        "statistics.bootstrap_resamples",
+        s.bootstrap_resamples as u64,
+        0,
+        1_000_000,
+    )?;
     c.open_unit("statistics.confidence_level", s.confidence_level)?;
     Ok(())
 }

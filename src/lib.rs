@@ -2,10 +2,17 @@
 //!
 //! Data flows one way through one module per stage:
 //! [`config`] → [`slope`] sampling → [`integrate`] (the [`model`]) → [`slicing`] → [`stats`] →
-//! [`sinks`] and [`report`]. [`pipeline`] wires the stages for a run.
+//! [`sinks`]; [`pipeline`] wires the stages for a run and [`output`] lays out its directory.
 
 pub mod body;
+pub mod config;
 pub mod fixtures;
 pub mod integrate;
 pub mod model;
+pub mod output;
+pub mod pipeline;
+pub mod sinks;
 pub mod slicing;
+pub mod slope;
+pub mod stats;
+pub mod trajectory_cli;

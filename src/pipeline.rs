@@ -66,7 +66,13 @@ pub fn case_ensemble(case: &Case) -> CaseEnsemble {
     let pdf = SlopePdf::new(case.peakedness_n).expect("peakedness validated in config");
     match case.sampling {
         Sampling::Quadrature { intervals, s_max } => {
-            let q = slope::quadrature_ensemble(&pdf, case.slope_sigma, s_max, intervals, case.azimuth_rad);
+            let q = slope::quadrature_ensemble(
+                &pdf,
+                case.slope_sigma,
+                s_max,
+                intervals,
+                case.azimuth_rad,
+            );
             CaseEnsemble {
                 members: q.members,
                 interval_probabilities: Some(q.interval_probabilities),
@@ -80,7 +86,13 @@ pub fn case_ensemble(case: &Case) -> CaseEnsemble {
                 AzimuthMode::Fixed(case.azimuth_rad)
             };
             CaseEnsemble {
-                members: slope::monte_carlo_ensemble(&pdf, case.slope_sigma, members, seed, azimuth),
+                members: slope::monte_carlo_ensemble(
+                    &pdf,
+                    case.slope_sigma,
+                    members,
+                    seed,
+                    azimuth,
+                ),
                 interval_probabilities: None,
                 covered_probability: None,
             }
@@ -121,18 +133,36 @@ pub fn simulate_member(
     record_every: Option<usize>,
 ) -> MemberResult {
     let case = &pipeline.cases[case_index];
-    let y0 = dynamics
-        .switches()
-        .entry
-        .initial_state(case.impact_speed_mps, member.inclination_rad, member.azimuth_rad);
+    let y0 = dynamics.switches().entry.initial_state(
+        case.impact_speed_mps,
+        member.inclination_rad,
+        member.azimuth_rad,
+    );
     let f = &pipeline.file;
     let (outcome, trajectory): (IntegrationOutcome, _) = match record_every {
         Some(every) => {
             let mut rec = TrajectoryRecorder::new(every);
-            let o = integrate(dynamics, y0, &f.depths_m, &f.integrator, &f.stopping, &mut rec);
+            let o = integrate(
+                dynamics,
+                y0,
+                &f.depths_m,
+                &f.integrator,
+                &f.stopping,
+                &mut rec,
+            );
             (o, Some(rec.finish()))
         }
-        None => (integrate(dynamics, y0, &f.depths_m, &f.integrator, &f.stopping, &mut ()), None),
+        None => (
+            integrate(
+                dynamics,
+                y0,
+                &f.depths_m,
+                &f.integrator,
+                &f.stopping,
+                &mut (),
+            ),
+            None,
+        ),
     };
     MemberResult {
         case_index,
@@ -184,7 +214,9 @@ pub struct RunResult {
 pub fn derive_seed(seed: u64, parts: &[u64]) -> u64 {
     let mut z = seed;
     for &p in parts {
-        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15).wrapping_add(p.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        z = z
+            .wrapping_add(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(p.wrapping_mul(0xD1B5_4A32_D192_ED03));
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         z ^= z >> 31;
@@ -211,14 +243,21 @@ pub fn case_statistics(
                     Sampling::MonteCarlo { seed, .. } => seed,
                     Sampling::Quadrature { .. } => pipeline.file.seed,
                 };
-                stats::monte_carlo_statistics(drift, opts, derive_seed(seed, &[case_index as u64, d as u64]))
+                stats::monte_carlo_statistics(
+                    drift,
+                    opts,
+                    derive_seed(seed, &[case_index as u64, d as u64]),
+                )
             }
         })
         .collect()
 }
 
 /// Run the pipeline (or one shard of it).
-pub fn run(pipeline: &Pipeline, options: &RunOptions) -> Result<RunResult, rayon::ThreadPoolBuildError> {
+pub fn run(
+    pipeline: &Pipeline,
+    options: &RunOptions,
+) -> Result<RunResult, rayon::ThreadPoolBuildError> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = options.threads {
         builder = builder.num_threads(n);
@@ -253,13 +292,16 @@ fn run_in_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {
         indicatif::ProgressBar::hidden()
     };
     progress.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} integrating {pos}/{len} members [{elapsed_precise}] {wide_bar} eta {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{spinner} integrating {pos}/{len} members [{elapsed_precise}] {wide_bar} eta {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let results: Vec<MemberResult> = work
         .par_iter()
         .map(|(ci, m)| {
-            let record = (mcap.enabled && mcap.members.includes(m.index)).then_some(mcap.decimation as usize);
+            let record = (mcap.enabled && mcap.members.includes(m.index))
+                .then_some(mcap.decimation as usize);
             let r = simulate_member(&dynamics, pipeline, *ci, m, record);
             progress.inc(1);
             r
@@ -280,23 +322,43 @@ fn run_in_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {
     }
     let drift_tables: Vec<Vec<Vec<Option<f64>>>> = by_case
         .iter()
-        .map(|members| (0..depths).map(|d| members.iter().map(|m| m.drift_m(d)).collect()).collect())
+        .map(|members| {
+            (0..depths)
+                .map(|d| members.iter().map(|m| m.drift_m(d)).collect())
+                .collect()
+        })
         .collect();
     timings.slicing_s = t2.elapsed().as_secs_f64();
     timings.integration_s = integration.as_secs_f64();
 
     let t3 = Instant::now();
     let mut cases = Vec::with_capacity(pipeline.cases.len());
-    for (ci, ((members, ensemble), drift)) in by_case.into_iter().zip(ensembles).zip(drift_tables).enumerate() {
+    for (ci, ((members, ensemble), drift)) in by_case
+        .into_iter()
+        .zip(ensembles)
+        .zip(drift_tables)
+        .enumerate()
+    {
         let statistics = if options.shard.is_whole_run() {
             case_statistics(pipeline, ci, &ensemble, &drift)
         } else {
             Vec::new()
         };
-        cases.push(CaseResult { case: pipeline.cases[ci].clone(), ensemble, members, statistics });
+        cases.push(CaseResult {
+            case: pipeline.cases[ci].clone(),
+            ensemble,
+            members,
+            statistics,
+        });
     }
     timings.statistics_s = t3.elapsed().as_secs_f64();
-    RunResult { cases, shard: options.shard, timings, members_integrated, steps_accepted: steps }
+    RunResult {
+        cases,
+        shard: options.shard,
+        timings,
+        members_integrated,
+        steps_accepted: steps,
+    }
 }
 
 /// Seconds of a duration, for timing tables.

@@ -1,0 +1,116 @@
+//! Files that appear under their final name only when complete.
+//!
+//! Every output is written to a hidden temporary name in the same directory, flushed and synced,
+//! then renamed over the final name. A killed or failed write leaves at most a `.*.tmp` file,
+//! never a truncated file under the final name, and never touches what was there before.
+
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use super::SinkError;
+
+/// A file being written; call [`AtomicFile::commit`] to publish it.
+pub struct AtomicFile {
+    final_path: PathBuf,
+    tmp_path: PathBuf,
+    writer: Option<BufWriter<File>>,
+}
+
+/// The temporary name used while `path` is written.
+pub fn temporary_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+impl AtomicFile {
+    /// Start writing `path` (its directory is created if missing).
+    pub fn create(path: &Path) -> Result<AtomicFile, SinkError> {
+        if let Some(dir) = path.parent() {
+            fs::create_dir_all(dir).map_err(|e| SinkError::io(dir, e))?;
+        }
+        let tmp_path = temporary_path(path);
+        let file = File::create(&tmp_path).map_err(|e| SinkError::io(&tmp_path, e))?;
+        Ok(AtomicFile {
+            final_path: path.to_path_buf(),
+            tmp_path,
+            writer: Some(BufWriter::with_capacity(1 << 20, file)),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.final_path
+    }
+
+    /// Flush, sync and rename to the final name.
+    pub fn commit(mut self) -> Result<PathBuf, SinkError> {
+        let w = self.writer.take().expect("writer present until commit");
+        let file = w
+            .into_inner()
+            .map_err(|e| SinkError::io(&self.tmp_path, e.into_error()))?;
+        file.sync_all()
+            .map_err(|e| SinkError::io(&self.tmp_path, e))?;
+        drop(file);
+        fs::rename(&self.tmp_path, &self.final_path)
+            .map_err(|e| SinkError::io(&self.final_path, e))?;
+        Ok(self.final_path.clone())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.writer
+            .as_mut()
+            .expect("writer present until commit")
+            .write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.writer
+            .as_mut()
+            .expect("writer present until commit")
+            .flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    /// An uncommitted file is discarded: its temporary is removed, the final name untouched.
+    fn drop(&mut self) {
+        if self.writer.take().is_some() {
+            let _ = fs::remove_file(&self.tmp_path);
+        }
+    }
+}
+
+/// Write `bytes` to `path` atomically.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<PathBuf, SinkError> {
+    let mut f = AtomicFile::create(path)?;
+    f.write_all(bytes).map_err(|e| SinkError::io(path, e))?;
+    f.commit()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uncommitted_write_leaves_nothing_and_keeps_the_old_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.json");
+        write_atomic(&p, b"old").unwrap();
+        {
+            let mut f = AtomicFile::create(&p).unwrap();
+            f.write_all(b"new but unfinished").unwrap();
+        }
+        assert_eq!(fs::read(&p).unwrap(), b"old");
+        let names: Vec<_> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+        write_atomic(&p, b"new").unwrap();
+        assert_eq!(fs::read(&p).unwrap(), b"new");
+    }
+}

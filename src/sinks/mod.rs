@@ -1,0 +1,34 @@
+//! Sinks: everything a run writes. Each sink reads the run's results (never the integrator or the
+//! pipeline file) and writes through [`atomic`], so a failure leaves no half-written file.
+
+pub mod atomic;
+pub mod summary;
+
+use std::path::{Path, PathBuf};
+
+/// An output error, naming the path.
+#[derive(Debug, thiserror::Error)]
+pub enum SinkError {
+    #[error("cannot write {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{sink}: {message}")]
+    Format { sink: &'static str, message: String },
+}
+
+impl SinkError {
+    pub fn io(path: &Path, source: std::io::Error) -> SinkError {
+        SinkError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+    pub fn format(sink: &'static str, message: impl std::fmt::Display) -> SinkError {
+        SinkError::Format {
+            sink,
+            message: message.to_string(),
+        }
+    }
+}

@@ -1,0 +1,178 @@
+//! `summary.json`: the per-case, per-depth statistics of a run, and the table printed after it.
+//!
+//! The summary holds only what the pipeline and its seed determine (no times, hosts, paths or
+//! thread counts), so it is identical for any thread or shard count.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::atomic::write_atomic;
+use super::SinkError;
+use crate::config::{Pipeline, Sampling};
+use crate::stats::DriftStatistics;
+
+/// One depth of one case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DepthSummary {
+    pub depth_m: f64,
+    pub q05_m: Option<f64>,
+    pub q50_m: Option<f64>,
+    pub q95_m: Option<f64>,
+    pub mean_m: Option<f64>,
+    pub std_m: Option<f64>,
+    pub skewness: Option<f64>,
+    /// P(r ≤ clearance radius).
+    pub p_within_clearance: Option<f64>,
+    /// Members that reached this depth.
+    pub reached: u32,
+    /// Members that did not, excluded from the statistics.
+    pub excluded: u32,
+    /// Probability carried by excluded members or intervals.
+    pub excluded_probability: f64,
+    /// Monte Carlo only: bootstrap confidence intervals of q0.05, q0.5, q0.95.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quantile_ci_m: Option<[(f64, f64); 3]>,
+}
+
+/// One case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CaseSummary {
+    pub name: String,
+    pub impact_speed_mps: f64,
+    pub peakedness_n: f64,
+    pub slope_sigma: f64,
+    /// `quadrature` or `monte-carlo`.
+    pub sampling: String,
+    pub members: u32,
+    /// Members quarantined by a numerical failure.
+    pub failed_members: u32,
+    /// Quadrature: F(s_max), the slope probability the grid covers (A15).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covered_probability: Option<f64>,
+    pub depths: Vec<DepthSummary>,
+}
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub pipeline: String,
+    pub pipeline_sha256: String,
+    pub seed: u64,
+    pub clearance_radius_m: f64,
+    pub crate_version: String,
+    pub cases: Vec<CaseSummary>,
+}
+
+/// Inputs of one case's summary.
+pub struct CaseInput<'a> {
+    pub case_index: usize,
+    pub members: u32,
+    pub failed_members: u32,
+    pub covered_probability: Option<f64>,
+    pub statistics: &'a [DriftStatistics],
+}
+
+impl Summary {
+    pub fn build(pipeline: &Pipeline, cases: &[CaseInput]) -> Summary {
+        let depths = pipeline.depths_m();
+        Summary {
+            pipeline: pipeline.name().to_string(),
+            pipeline_sha256: pipeline.hash(),
+            seed: pipeline.file.seed,
+            clearance_radius_m: pipeline.file.statistics.clearance_radius_m,
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            cases: cases
+                .iter()
+                .map(|c| {
+                    let case = &pipeline.cases[c.case_index];
+                    CaseSummary {
+                        name: case.name.clone(),
+                        impact_speed_mps: case.impact_speed_mps,
+                        peakedness_n: case.peakedness_n,
+                        slope_sigma: case.slope_sigma,
+                        sampling: match case.sampling {
+                            Sampling::Quadrature { .. } => "quadrature".into(),
+                            Sampling::MonteCarlo { .. } => "monte-carlo".into(),
+                        },
+                        members: c.members,
+                        failed_members: c.failed_members,
+                        covered_probability: c.covered_probability,
+                        depths: depths
+                            .iter()
+                            .zip(c.statistics)
+                            .map(|(&depth_m, s)| DepthSummary {
+                                depth_m,
+                                q05_m: s.q05_m,
+                                q50_m: s.q50_m,
+                                q95_m: s.q95_m,
+                                mean_m: s.mean_m,
+                                std_m: s.std_m,
+                                skewness: s.skewness,
+                                p_within_clearance: s.p_within_clearance,
+                                reached: s.reached,
+                                excluded: s.members - s.reached,
+                                excluded_probability: s.excluded_probability,
+                                quantile_ci_m: s.quantile_ci_m,
+                            })
+                            .collect(),
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// Write `summary.json` atomically.
+    pub fn write(&self, path: &Path) -> Result<(), SinkError> {
+        let mut text =
+            serde_json::to_string_pretty(self).map_err(|e| SinkError::format("summary.json", e))?;
+        text.push('\n');
+        write_atomic(path, text.as_bytes())?;
+        Ok(())
+    }
+
+    /// The per-case table of q0.05 / q0.5 / q0.95 by depth printed after a run.
+    pub fn table(&self) -> String {
+        let fmt = |v: Option<f64>| {
+            v.map(|x| format!("{x:>9.3}"))
+                .unwrap_or_else(|| format!("{:>9}", "-"))
+        };
+        let mut s = String::new();
+        for c in &self.cases {
+            let _ = writeln!(
+                s,
+                "{}: V = {} m/s, n = {}, σ = {}, {} members ({}{})",
+                c.name,
+                c.impact_speed_mps,
+                c.peakedness_n,
+                c.slope_sigma,
+                c.members,
+                c.sampling,
+                if c.failed_members > 0 {
+                    format!(", {} failed", c.failed_members)
+                } else {
+                    String::new()
+                }
+            );
+            let _ = writeln!(
+                s,
+                "  {:>8} {:>9} {:>9} {:>9} {:>9} {:>8}",
+                "depth_m", "q05_m", "q50_m", "q95_m", "P(r<=R)", "reached"
+            );
+            for d in &c.depths {
+                let _ = writeln!(
+                    s,
+                    "  {:>8.1} {} {} {} {} {:>8}",
+                    d.depth_m,
+                    fmt(d.q05_m),
+                    fmt(d.q50_m),
+                    fmt(d.q95_m),
+                    fmt(d.p_within_clearance),
+                    d.reached
+                );
+            }
+        }
+        s
+    }
+}

@@ -1,0 +1,63 @@
+//! Helpers shared by the integration tests: the built binary, scratch runs, and the real client
+//! libraries (installed on first use by tests/clients/setup.sh into .venv-tests and node_modules).
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+/// Repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The `wavestrike` binary built for this test run.
+pub fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_wavestrike"))
+}
+
+/// Run the binary with `args`, returning its output (never panics on a non-zero exit).
+pub fn wavestrike(args: &[&str]) -> Output {
+    bin().args(args).output().expect("spawn wavestrike")
+}
+
+/// Run `pipeline` into `out` and assert success.
+pub fn run_pipeline(pipeline: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["run", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = wavestrike(&args);
+    assert!(o.status.success(), "wavestrike {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+/// The Python interpreter of the client environment (installed on first use).
+pub fn client_python() -> PathBuf {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        let o = Command::new("bash").arg(root().join("tests/clients/setup.sh")).output().expect("run setup.sh");
+        assert!(o.status.success(), "tests/clients/setup.sh failed:\n{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        PathBuf::from(String::from_utf8_lossy(&o.stdout).trim().lines().last().expect("setup prints the interpreter"))
+    })
+    .clone()
+}
+
+/// Run a client check script (`python` or `node`) with arguments; assert it succeeded and
+/// return its stdout.
+pub fn run_client(interpreter: &Path, script: &Path, args: &[&str]) -> String {
+    let o = Command::new(interpreter).arg(script).args(args).output().expect("spawn client check");
+    assert!(
+        o.status.success(),
+        "{} {} failed:\nstdout:\n{}\nstderr:\n{}",
+        interpreter.display(),
+        script.display(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// `node` with the client environment's modules installed.
+pub fn client_node() -> PathBuf {
+    let _ = client_python(); // installs node_modules too
+    PathBuf::from("node")
+}

@@ -1,1 +1,71 @@
-fn main() {}
+//! Benchmarks of the numeric core (issue 8): `cargo bench --bench physics`.
+//!
+//! The fixtures are the test models of `wavestrike::fixtures`, shared with the tests.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use wavestrike::fixtures::{self, PAPER_DEPTHS_M};
+use wavestrike::integrate::{
+    dopri_step, integrate, rk4_step, IntegratorSettings, Method, OdeSystem,
+};
+
+fn core(c: &mut Criterion) {
+    let dynamics = fixtures::d0_dynamics();
+    let y0 = fixtures::reference_initial_state(1.0, 0.0);
+    let f0 = dynamics.rhs(&y0);
+    let settings = IntegratorSettings::default();
+
+    c.bench_function("rhs (6-DOF right-hand side)", |b| {
+        b.iter(|| dynamics.rhs(black_box(&y0)))
+    });
+    c.bench_function("rk4 step", |b| {
+        b.iter(|| rk4_step(&dynamics, black_box(&y0), black_box(&f0), 1e-4))
+    });
+    c.bench_function("dp54 step", |b| {
+        b.iter(|| {
+            dopri_step(
+                &dynamics,
+                black_box(&y0),
+                black_box(&f0),
+                1e-4,
+                settings.rtol,
+                settings.atol,
+            )
+            .y1
+        })
+    });
+
+    let stop = fixtures::stopping();
+    for method in [Method::Dp54, Method::Rk4] {
+        let s = fixtures::integrator(method);
+        let o = integrate(&dynamics, y0, &PAPER_DEPTHS_M, &s, &stop, &mut ());
+        eprintln!(
+            "D0 trajectory to 250 m with {method:?} (defaults): {} accepted steps, {} rejected, {} rhs evaluations, stop {}",
+            o.steps_accepted, o.steps_rejected, o.rhs_evaluations, o.stop_reason
+        );
+        c.bench_function(
+            &format!("D0 trajectory to 250 m, {method:?} defaults"),
+            |b| {
+                b.iter(|| {
+                    integrate(
+                        &dynamics,
+                        black_box(y0),
+                        &PAPER_DEPTHS_M,
+                        &s,
+                        &stop,
+                        &mut (),
+                    )
+                    .t_final_s
+                })
+            },
+        );
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(3));
+    targets = core
+}
+criterion_main!(benches);

@@ -66,6 +66,9 @@ fn d_true() -> bool {
 fn d_safety() -> f64 {
     0.9
 }
+fn d_pi_beta() -> f64 {
+    0.04
+}
 fn d_min_speed() -> f64 {
     0.5
 }
@@ -100,6 +103,9 @@ pub struct IntegratorSettings {
     /// Step-size controller safety factor.
     #[serde(default = "d_safety")]
     pub safety_factor: f64,
+    /// β of the PI step-size controller (Hairer's DOPRI5 default 0.04; 0 = plain I-controller).
+    #[serde(default = "d_pi_beta")]
+    pub pi_beta: f64,
     /// Accepted steps before giving up with `step-limit`.
     #[serde(default = "d_max_steps")]
     pub max_steps: u64,
@@ -442,6 +448,9 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
         Method::Dp54 => settings.initial_step_s.min(settings.max_step_s),
     };
     let mut last_rejected = false;
+    // PI controller (Gustafsson; Hairer & Wanner II.4): exponents on this and the last error.
+    let alpha_exp = 0.2 - 0.75 * settings.pi_beta;
+    let mut err_prev: f64 = 1e-4;
     loop {
         if accepted >= settings.max_steps {
             return finish(
@@ -513,11 +522,12 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                     continue;
                 }
                 let growth_cap = if last_rejected { 1.0 } else { 10.0 };
-                let factor = if err > 0.0 {
-                    (settings.safety_factor * err.powf(-0.2)).clamp(0.2, growth_cap)
-                } else {
-                    growth_cap
-                };
+                let err_acc = err.max(1e-10);
+                let factor = (settings.safety_factor
+                    * err_acc.powf(-alpha_exp)
+                    * err_prev.powf(settings.pi_beta))
+                .clamp(0.2, growth_cap);
+                err_prev = err_acc.max(1e-4);
                 h = (step_h * factor).min(settings.max_step_s);
                 last_rejected = false;
                 let mut y1 = step.y1;

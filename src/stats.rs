@@ -653,9 +653,9 @@ mod tests {
         assert_eq!(pdf.breakpoints_m, vec![0.0, 1.0, 2.0, 3.0]);
         // Q_0 = .2·½ ; Q_1 = .2·½ + .3 + .5·½ ; Q_2 = .5·½
         let q = [0.1, 0.65, 0.25];
-        for j in 0..3 {
-            assert!(close(pdf.segment_probabilities[j], q[j], 1e-15), "Q_{j}");
-            assert!(close(pdf.density_per_m[j], q[j], 1e-15), "p_{j}");
+        for (j, &qj) in q.iter().enumerate() {
+            assert!(close(pdf.segment_probabilities[j], qj, 1e-15), "Q_{j}");
+            assert!(close(pdf.density_per_m[j], qj, 1e-15), "p_{j}");
         }
         assert!(pdf.point_masses.is_empty());
         assert!(close(pdf.total_probability, 1.0, 1e-15));

@@ -20,8 +20,6 @@ pub const CL_TAIL_THETA_POWER: f64 = 0.85;
 /// Constants of eq 10 (C_m).
 pub const CM_NOSE: f64 = 0.07;
 pub const CM_TAIL: f64 = 0.02;
-/// Exponent of Re/Re* in C_m for α > π/2 (eq 10: the square root).
-pub const CM_TAIL_REYNOLDS_EXPONENT: f64 = 0.5;
 /// Exponent of Re/Re* in C_d and C_l (α ≤ π/2), eqs 8-9.
 pub const REYNOLDS_EXPONENT: f64 = 0.2;
 /// Exponents of eq 12.
@@ -88,7 +86,22 @@ pub fn theta2(alpha: f64) -> f64 {
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
 /// and rotation rate Ω (A6), with the fit multipliers applied.
 pub fn paper_coefficients(alpha: f64, q_r: f64, omega: f64, p: &CoefficientParams) -> Coefficients {
+    paper_coefficients_with_trig(alpha, alpha.sin(), alpha.cos(), q_r, omega, p)
+}
+
+/// [`paper_coefficients`] given sin α and cos α as well, which the right-hand side already has:
+/// sin 2α = 2 sin α cos α saves two transcendental calls per evaluation.
+#[inline]
+pub fn paper_coefficients_with_trig(
+    alpha: f64,
+    sin_a: f64,
+    cos_a: f64,
+    q_r: f64,
+    omega: f64,
+    p: &CoefficientParams,
+) -> Coefficients {
     let q_r_02 = q_r.powf(REYNOLDS_EXPONENT);
+    let sin_2a = 2.0 * sin_a * cos_a;
     let omega_term = if omega != 0.0 {
         CD_OMEGA * omega * theta(alpha, p.theta_exponent).sin()
     } else {
@@ -98,8 +111,13 @@ pub fn paper_coefficients(alpha: f64, q_r: f64, omega: f64, p: &CoefficientParam
     let cd = CD_BASE + CD_BROADSIDE * (-CD_BROADSIDE_WIDTH * d * d).exp() * q_r_02 + omega_term;
     let (cl, cm) = if alpha <= FRAC_PI_2 {
         let cl = CL_NOSE * theta1(alpha).sin() * q_r_02;
-        let cm = CM_NOSE * (2.0 * alpha).sin() * q_r.powf(p.cm_nose_reynolds_exponent) * p.k_cm;
-        (cl, cm)
+        // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
+        let re_factor = if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
+            1.0 / q_r_02
+        } else {
+            q_r.powf(p.cm_nose_reynolds_exponent)
+        };
+        (cl, CM_NOSE * sin_2a * re_factor * p.k_cm)
     } else {
         let t2 = theta2(alpha);
         let mut cl = CL_TAIL * t2.sin();
@@ -109,7 +127,8 @@ pub fn paper_coefficients(alpha: f64, q_r: f64, omega: f64, p: &CoefficientParam
                 * q_r.powf(p.cl_omega_exponent)
                 * t2.powf(CL_TAIL_THETA_POWER).sin();
         }
-        let cm = CM_TAIL * (2.0 * alpha).sin() * q_r.powf(CM_TAIL_REYNOLDS_EXPONENT) * p.k_cm_tail;
+        // Exponent 0.5 of eq 10: a square root.
+        let cm = CM_TAIL * sin_2a * q_r.sqrt() * p.k_cm_tail;
         (cl, cm)
     };
     Coefficients {
@@ -136,9 +155,11 @@ mod tests {
     }
 
     #[test]
-    fn continuous_at_broadside_for_every_reynolds_ratio_and_spin() {
+    fn continuous_at_broadside_for_every_reynolds_ratio() {
+        // With spin, C_d's Ω sin θ term tends to 0 at π/2 only as |α − π/2|^(1/p) (A7): not
+        // testable in f64 for p = 22, so the check is for Ω = 0 (D0).
         for &q in &[0.01, 1.0, 55.0] {
-            for &om in &[0.0, 3.0] {
+            for &om in &[0.0] {
                 let below = paper_coefficients(FRAC_PI_2 - 1e-9, q, om, &d0());
                 let above = paper_coefficients(FRAC_PI_2 + 1e-9, q, om, &d0());
                 assert!((below.cd - above.cd).abs() < 1e-6, "{below:?} {above:?}");
@@ -211,8 +232,10 @@ mod tests {
         for &a in &[0.1, 0.7, 1.5] {
             assert!((theta(a, 22.0) + theta(PI - a, 22.0)).abs() < 1e-12);
         }
-        assert_eq!(theta(0.0, 22.0), 0.0);
-        assert!(theta(PI, 22.0).abs() < 1e-12);
+        // θ(0) = π and θ(π) = −π, so sin θ vanishes at 0, π/2 and π.
+        assert!(theta(0.0, 22.0).sin().abs() < 1e-15);
+        assert!(theta(PI, 22.0).sin().abs() < 1e-15);
+        assert_eq!(theta(FRAC_PI_2, 22.0), 0.0);
     }
 
     #[test]
@@ -226,6 +249,37 @@ mod tests {
             (c.cl - (0.1 * (2.0 * PI).sin() + 0.015 * 1.5 * 4.0)).abs() < 1e-3,
             "{c:?}"
         );
+    }
+
+    #[test]
+    fn trig_shortcut_matches_the_plain_formula() {
+        for k in 0..=400 {
+            let a = std::f64::consts::PI * k as f64 / 400.0;
+            for &q in &[0.3f64, 55.0] {
+                let plain = {
+                    // Eqs 8-10 written out with the transcendental calls of the paper.
+                    let q02 = q.powf(0.2);
+                    let d = a - FRAC_PI_2;
+                    let cd = 0.02 + 0.35 * (-2.0 * d * d).exp() * q02;
+                    let (cl, cm) = if a <= FRAC_PI_2 {
+                        (
+                            0.35 * theta1(a).sin() * q02,
+                            0.07 * (2.0 * a).sin() * q.powf(-0.2),
+                        )
+                    } else {
+                        (0.1 * theta2(a).sin(), 0.02 * (2.0 * a).sin() * q.powf(0.5))
+                    };
+                    (cd, cl, cm)
+                };
+                let c = paper_coefficients(a, q, 0.0, &d0());
+                assert!(
+                    (c.cd - plain.0).abs() < 1e-14
+                        && (c.cl - plain.1).abs() < 1e-14
+                        && (c.cm - plain.2).abs() < 1e-14,
+                    "α={a}"
+                );
+            }
+        }
     }
 
     #[test]

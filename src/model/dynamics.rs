@@ -7,9 +7,11 @@
 //! rotates body-frame vectors into E, and the angular velocity in body components (axis 1 = e,
 //! tail → nose).
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
-use super::coefficients::{paper_coefficients, CoefficientModel, CoefficientParams, Coefficients};
+use super::coefficients::{
+    paper_coefficients_with_trig, CoefficientModel, CoefficientParams, Coefficients,
+};
 use super::{AttackAngleConvention, BodyLength, ModelSwitches, OmegaMode, ReferenceArea};
 use crate::body::BodySpec;
 
@@ -44,6 +46,28 @@ pub fn orientation(y: &State) -> UnitQuaternion<f64> {
         y[QUAT + 2],
         y[QUAT + 3],
     ))
+}
+
+/// Rotation matrix (body → earth) of the normalised quaternion of a state; its first column is e.
+#[inline(always)]
+pub fn rotation_matrix(y: &State) -> Matrix3<f64> {
+    let (w, x, yq, z) = (y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
+    let n2 = w * w + x * x + yq * yq + z * z;
+    let s = 2.0 / n2;
+    let (xx, yy, zz) = (x * x * s, yq * yq * s, z * z * s);
+    let (xy, xz, yz) = (x * yq * s, x * z * s, yq * z * s);
+    let (wx, wy, wz) = (w * x * s, w * yq * s, w * z * s);
+    Matrix3::new(
+        1.0 - yy - zz,
+        xy - wz,
+        xz + wy,
+        xy + wz,
+        1.0 - xx - zz,
+        yz - wx,
+        xz - wy,
+        yz + wx,
+        1.0 - xx - yy,
+    )
 }
 
 /// Assemble a state from its parts.
@@ -199,8 +223,12 @@ impl Dynamics {
     /// Forces, torques and coefficients at a state.
     #[inline]
     pub fn diagnostics(&self, y: &State) -> Diagnostics {
-        let q = orientation(y);
-        let e = q * Vector3::x();
+        self.diagnostics_with_rotation(y, &rotation_matrix(y))
+    }
+
+    #[inline(always)]
+    fn diagnostics_with_rotation(&self, y: &State, rot: &Matrix3<f64>) -> Diagnostics {
+        let e = rot.column(0).into_owned();
         let omega = angular_velocity(y);
         let v_r = self.water_velocity - velocity(y);
         let speed = v_r.norm();
@@ -234,10 +262,14 @@ impl Dynamics {
         // û: direction of the body's motion through the water.
         let u_hat = -v_r / speed;
         let cos_a = e.dot(&u_hat).clamp(-1.0, 1.0);
-        let alpha_geom = cos_a.acos();
-        let alpha = match self.switches.attack_angle_convention {
-            AttackAngleConvention::NoseFirstZero => alpha_geom,
-            AttackAngleConvention::FlowDirection => std::f64::consts::PI - alpha_geom,
+        let cross = u_hat.cross(&e);
+        let sin_a = cross.norm();
+        // atan2 keeps full precision near nose-first and tail-first, where acos loses it.
+        let alpha_geom = sin_a.atan2(cos_a);
+        // (α, cos α) of the coefficient law (A1); sin α is the same for both conventions.
+        let (alpha, cos_alpha) = match self.switches.attack_angle_convention {
+            AttackAngleConvention::NoseFirstZero => (alpha_geom, cos_a),
+            AttackAngleConvention::FlowDirection => (std::f64::consts::PI - alpha_geom, -cos_a),
         };
         let q_r = speed * self.reynolds_ratio_per_speed;
         let omega_param = match self.switches.omega_mode {
@@ -246,9 +278,14 @@ impl Dynamics {
             OmegaMode::TurnRateNondimensional => omega.norm() * self.body_length_m / speed,
         };
         let c = match self.switches.coefficients {
-            CoefficientModel::Paper => {
-                paper_coefficients(alpha, q_r, omega_param, &self.coeff_params)
-            }
+            CoefficientModel::Paper => paper_coefficients_with_trig(
+                alpha,
+                sin_a,
+                cos_alpha,
+                q_r,
+                omega_param,
+                &self.coeff_params,
+            ),
             CoefficientModel::Constant { cd, cl, cm } => Coefficients { cd, cl, cm },
         };
         // Partial immersion (issue 9 knob): hydrodynamic loads grow with the wetted depth.
@@ -260,8 +297,6 @@ impl Dynamics {
         let dyn_pressure_area = wetted * self.half_rho_area * speed; // ½ρAU
                                                                      // F_d = ½ ρ C_d A U V_r: along V_r, against the motion.
         let drag_n = dyn_pressure_area * c.cd * v_r;
-        let cross = u_hat.cross(&e);
-        let sin_a = cross.norm();
         let (lift_n, hydro_torque_nm) = if sin_a < self.switches.lift_direction_threshold {
             (zero, zero)
         } else {
@@ -293,7 +328,8 @@ impl Dynamics {
     /// dy/dt at state y (the model is autonomous).
     #[inline]
     pub fn rhs(&self, y: &State) -> State {
-        let d = self.diagnostics(y);
+        let rot = rotation_matrix(y);
+        let d = self.diagnostics_with_rotation(y, &rot);
         let q = Quaternion::new(y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
         let omega = angular_velocity(y);
         let accel = (d.weight_buoyancy_n + d.drag_n + d.lift_n) / self.mass_kg;
@@ -301,7 +337,7 @@ impl Dynamics {
         let dq = q * Quaternion::from_parts(0.0, omega) * 0.5;
         // Torque in body components, then J dω/dt = τ − ω × (Jω).
         let torque_e = d.hydro_torque_nm + d.buoyancy_torque_nm;
-        let torque_b = orientation(y).inverse_transform_vector(&torque_e);
+        let torque_b = rot.tr_mul(&torque_e);
         let gyro = if self.switches.gyroscopic_term {
             let jw = Vector3::new(self.j1 * omega.x, self.j2 * omega.y, self.j2 * omega.z);
             omega.cross(&jw)

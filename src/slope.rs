@@ -339,6 +339,7 @@ mod tests {
 
     /// Adaptive Simpson with absolute tolerance.
     fn simpson<F: Fn(f64) -> f64>(f: &F, a: f64, b: f64, tol: f64) -> f64 {
+        #[allow(clippy::too_many_arguments)]
         fn rec<F: Fn(f64) -> f64>(
             f: &F,
             a: f64,

@@ -1,1 +1,2 @@
 pub mod slope;
+pub mod stats;

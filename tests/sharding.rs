@@ -1,0 +1,228 @@
+//! Shards from flags and from schedulers' array-job environments; resume; refusal to mix runs.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+fn smoke() -> std::path::PathBuf {
+    common::root().join("pipelines/smoke.toml")
+}
+
+fn run_with_env(out: &Path, env: &[(&str, &str)], extra: &[&str]) -> std::process::Output {
+    let mut c = common::bin();
+    c.args([
+        "run",
+        smoke().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ])
+    .args(extra);
+    for var in [
+        "SLURM_ARRAY_TASK_ID",
+        "SLURM_ARRAY_TASK_COUNT",
+        "JOB_COMPLETION_INDEX",
+        "AWS_BATCH_JOB_ARRAY_INDEX",
+        "BATCH_TASK_INDEX",
+        "BATCH_TASK_COUNT",
+    ] {
+        c.env_remove(var);
+    }
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+/// Every file under `dir` with its bytes.
+fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(
+                    p.strip_prefix(dir).unwrap().display().to_string(),
+                    std::fs::read(&p).unwrap(),
+                );
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn scheduler_environments_select_the_shard() {
+    let cases: &[(&[(&str, &str)], &[&str], &str)] = &[
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "1"),
+                ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ],
+            &[],
+            "shard-00001-of-00003.json",
+        ),
+        (
+            &[("JOB_COMPLETION_INDEX", "2")],
+            &["--shard-count", "3"],
+            "shard-00002-of-00003.json",
+        ),
+        (
+            &[("AWS_BATCH_JOB_ARRAY_INDEX", "0")],
+            &["--shard-count", "2"],
+            "shard-00000-of-00002.json",
+        ),
+        (
+            &[("BATCH_TASK_INDEX", "3"), ("BATCH_TASK_COUNT", "4")],
+            &[],
+            "shard-00003-of-00004.json",
+        ),
+    ];
+    for (env, extra, manifest) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("o");
+        let o = run_with_env(&out, env, extra);
+        assert!(
+            o.status.success(),
+            "{env:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(
+            out.join("manifests").join(manifest).is_file(),
+            "{env:?}: {manifest} missing"
+        );
+        // A partial shard writes no whole-run products.
+        assert!(!out.join("summary.json").exists());
+    }
+}
+
+#[test]
+fn bad_shard_settings_are_bad_input_and_write_nothing() {
+    let bad: &[(&[(&str, &str)], &[&str], &str)] = &[
+        (&[("JOB_COMPLETION_INDEX", "2")], &[], "shard count"),
+        (
+            &[],
+            &["--shard-index", "3", "--shard-count", "3"],
+            "shard index = 3",
+        ),
+        (&[], &["--shard-count", "0"], "at least 1"),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "x"),
+                ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ],
+            &[],
+            "SLURM_ARRAY_TASK_ID",
+        ),
+        (&[], &["--threads", "0"], "at least 1"),
+    ];
+    for (env, extra, needle) in bad {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("o");
+        let o = run_with_env(&out, env, extra);
+        assert_eq!(o.status.code(), Some(2), "{env:?} {extra:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{env:?} {extra:?}: {err}");
+        assert!(
+            !out.exists(),
+            "{env:?} {extra:?}: output directory was created"
+        );
+    }
+}
+
+#[test]
+fn a_completed_shard_is_skipped_on_rerun_and_nothing_changes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    assert!(
+        run_with_env(&out, &[], &["--shard-index", "0", "--shard-count", "2"])
+            .status
+            .success()
+    );
+    let before = snapshot(&out);
+    let o = run_with_env(&out, &[], &["--shard-index", "0", "--shard-count", "2"]);
+    assert!(o.status.success());
+    assert_eq!(
+        snapshot(&out),
+        before,
+        "rerunning a completed shard changed files"
+    );
+}
+
+#[test]
+fn another_pipeline_is_refused_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    assert!(run_with_env(&out, &[], &[]).status.success());
+    let before = snapshot(&out);
+    let other = dir.path().join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(smoke())
+            .unwrap()
+            .replace("seed = 7", "seed = 8"),
+    )
+    .unwrap();
+    let run_other = |extra: &[&str]| {
+        let mut c = common::bin();
+        c.args([
+            "run",
+            other.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
+        .args(extra);
+        c.output().unwrap()
+    };
+    let o = run_other(&[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--force"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(
+        snapshot(&out),
+        before,
+        "a refused run changed the directory"
+    );
+    let o = run_other(&["--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(out.join("pipeline.toml")).unwrap(),
+        std::fs::read_to_string(&other).unwrap()
+    );
+}
+
+#[test]
+fn shards_partition_the_members_exactly() {
+    let pipeline = wavestrike::config::Pipeline::from_path(&smoke()).unwrap();
+    let total: u64 = pipeline.cases.iter().map(|c| c.member_count() as u64).sum();
+    let mut seen = vec![0u32; total as usize];
+    for index in 0..3 {
+        let shard = wavestrike::pipeline::Shard { index, count: 3 };
+        let r = wavestrike::pipeline::run(
+            &pipeline,
+            &wavestrike::pipeline::RunOptions {
+                shard,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut offset = 0u64;
+        for (ci, c) in r.cases.iter().enumerate() {
+            for m in &c.members {
+                seen[(offset + m.member.index as u64) as usize] += 1;
+            }
+            offset += pipeline.cases[ci].member_count() as u64;
+        }
+    }
+    assert!(seen.iter().all(|&n| n == 1), "{seen:?}");
+    let _ = Command::new("true");
+}

@@ -23,6 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::Pipeline;
 use crate::pipeline::{RunResult, Shard};
 use crate::sinks::atomic::write_atomic;
+use crate::sinks::parquet;
 use crate::sinks::summary::{CaseInput, Summary};
 use crate::sinks::SinkError;
 
@@ -55,6 +56,9 @@ pub enum OutputError {
     Sink(#[from] SinkError),
     #[error("{path}: {message}")]
     Read { path: PathBuf, message: String },
+    /// The drift samples on disk do not cover the run (shards missing, rows missing).
+    #[error("{0}")]
+    Incomplete(String),
 }
 
 /// `shard=K-of-N` label used in file and directory names.
@@ -288,6 +292,7 @@ pub fn write_run(
     let failed = failed_members(pipeline, &result);
 
     let mut table = String::new();
+    let mut whole_summary = None;
     if result.shard.is_whole_run() {
         let inputs: Vec<CaseInput> = result
             .cases
@@ -309,6 +314,16 @@ pub fn write_run(
         clock.time("summary", || Ok(summary.write(&dir.path(SUMMARY_FILE))?))?;
         files.push(SUMMARY_FILE.to_string());
         table = summary.table();
+        whole_summary = Some(summary);
+    }
+    if pipeline.file.outputs.parquet {
+        clock.time("parquet", || {
+            files.extend(parquet::write_shard(&dir.root, pipeline, &result)?);
+            if let Some(summary) = &whole_summary {
+                files.push(parquet::write_stats(&dir.root, pipeline, summary)?);
+            }
+            Ok(())
+        })?;
     }
 
     let manifest = ShardManifest {
@@ -349,18 +364,201 @@ pub fn write_run(
     Ok(RunReport { table, footer })
 }
 
-/// Recompute the whole-run products of `root` from the drift samples on disk.
+/// Recompute the whole-run products of `root` from the drift samples on disk: `summary.json`,
+/// `stats/` and the merged manifest, exactly as a single-process run writes them.
+///
+/// Works from the drift files of a whole run or of every shard of a sharded one; a member absent
+/// from every file is a shard that has not run yet, and the error names those shards.
 pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
     let p = root.join(PIPELINE_FILE);
     let pipeline = Pipeline::from_path(&p).map_err(|e| OutputError::Read {
         path: p.clone(),
         message: e.to_string(),
     })?;
-    let _ = pipeline;
-    Err(OutputError::Read {
-        path: root.to_path_buf(),
-        message: "reading drift samples needs the Parquet sink".into(),
+    let table = parquet::read_drift(root)?;
+    if table.files.is_empty() {
+        return Err(OutputError::Incomplete(format!(
+            "{} holds no drift samples ({}/shard=*/{}): run the pipeline with [outputs] parquet = true first",
+            root.display(),
+            parquet::DRIFT_DATASET,
+            parquet::PART_FILE
+        )));
+    }
+    let cases = drift_from_disk(&pipeline, &table)?;
+    let inputs: Vec<CaseInput> = cases
+        .iter()
+        .enumerate()
+        .map(|(ci, c)| CaseInput {
+            case_index: ci,
+            members: c.members,
+            failed_members: c.failed_members,
+            covered_probability: c.covered_probability,
+            statistics: &c.statistics,
+        })
+        .collect();
+    let summary = Summary::build(&pipeline, &inputs);
+    summary.write(&root.join(SUMMARY_FILE))?;
+    parquet::write_stats(root, &pipeline, &summary)?;
+    let merged = write_merged_manifest(root, &pipeline)?;
+    let footer = format!(
+        "wavestrike stats: {} drift rows from {} shard file(s) of `{}` ({} of {} shard manifests complete); wrote {SUMMARY_FILE} and {}/ in {}",
+        table.num_rows(),
+        table.files.len(),
+        pipeline.name(),
+        merged.shards_completed.len(),
+        merged.shard_count,
+        parquet::STATS_DATASET,
+        root.display()
+    );
+    Ok(RunReport {
+        table: summary.table(),
+        footer,
     })
+}
+
+/// One case rebuilt from the drift samples.
+struct CaseFromDisk {
+    members: u32,
+    failed_members: u32,
+    covered_probability: Option<f64>,
+    statistics: Vec<crate::stats::DriftStatistics>,
+}
+
+/// Put every member's drift back at its (case, member, depth) and compute the statistics.
+fn drift_from_disk(
+    pipeline: &Pipeline,
+    table: &parquet::DriftTable,
+) -> Result<Vec<CaseFromDisk>, OutputError> {
+    use crate::integrate::StopReason;
+    use crate::pipeline::{case_ensemble, case_statistics};
+
+    let bad = |msg: String| OutputError::Incomplete(format!("drift/: {msg}"));
+    let shards = table.shards();
+    if shards.len() != table.files.len() {
+        let odd: Vec<&str> = table
+            .files
+            .iter()
+            .filter(|f| f.shard.is_none())
+            .map(|f| f.partition.as_str())
+            .collect();
+        return Err(bad(format!(
+            "partitions {odd:?} are not shard labels K-of-N"
+        )));
+    }
+    let count = shards[0].count;
+    if let Some(s) = shards.iter().find(|s| s.count != count) {
+        return Err(bad(format!(
+            "files of runs with different shard counts ({} and {}) are mixed",
+            count, s.count
+        )));
+    }
+    let depths = pipeline.depths_m();
+    let ensembles: Vec<_> = pipeline.cases.iter().map(case_ensemble).collect();
+    // drift[case][depth][member]: None = no row yet; Some(r) = the row's drift (None if unreached).
+    let mut drift: Vec<Vec<Vec<Option<Option<f64>>>>> = ensembles
+        .iter()
+        .map(|e| vec![vec![None; e.members.len()]; depths.len()])
+        .collect();
+    let mut failed: Vec<Vec<bool>> = ensembles
+        .iter()
+        .map(|e| vec![false; e.members.len()])
+        .collect();
+    for s in table.samples()? {
+        let ci = pipeline
+            .cases
+            .iter()
+            .position(|c| c.name == s.case)
+            .ok_or_else(|| bad(format!("case `{}` is not in {PIPELINE_FILE}", s.case)))?;
+        let d = depths.iter().position(|&h| h == s.depth_m).ok_or_else(|| {
+            bad(format!(
+                "depth {} m of case `{}` is not in {PIPELINE_FILE}",
+                s.depth_m, s.case
+            ))
+        })?;
+        let m = s.member as usize;
+        let slot = drift[ci][d]
+            .get_mut(m)
+            .ok_or_else(|| bad(format!("case `{}` has no member {}", s.case, s.member)))?;
+        if slot.is_some() {
+            return Err(bad(format!(
+                "member {} of case `{}` at {} m appears twice",
+                s.member, s.case, s.depth_m
+            )));
+        }
+        if s.reached != s.r_m.is_some() {
+            return Err(bad(format!(
+                "member {} of case `{}` at {} m: reached = {} but r_m is {}",
+                s.member,
+                s.case,
+                s.depth_m,
+                s.reached,
+                if s.r_m.is_some() { "set" } else { "null" }
+            )));
+        }
+        *slot = Some(s.r_m);
+        let reason: StopReason =
+            serde_json::from_value(serde_json::Value::String(s.stop_reason.clone()))
+                .map_err(|_| bad(format!("unknown stop_reason `{}`", s.stop_reason)))?;
+        failed[ci][m] |= reason.is_failure();
+    }
+
+    // Rows missing: name the shards that own them and have not written their file.
+    let present: std::collections::BTreeSet<u32> = shards.iter().map(|s| s.index).collect();
+    let mut missing_rows = 0u64;
+    let mut first_missing = None;
+    let mut owners = std::collections::BTreeSet::new();
+    let mut ordinal = 0u64;
+    for (ci, e) in ensembles.iter().enumerate() {
+        for m in 0..e.members.len() {
+            let absent = (0..depths.len())
+                .filter(|&d| drift[ci][d][m].is_none())
+                .count();
+            if absent > 0 {
+                missing_rows += absent as u64;
+                first_missing.get_or_insert((ci, m));
+                owners.insert((ordinal % count as u64) as u32);
+            }
+            ordinal += 1;
+        }
+    }
+    if missing_rows > 0 {
+        let not_run: Vec<String> = owners
+            .iter()
+            .filter(|i| !present.contains(i))
+            .map(|&index| shard_label(Shard { index, count }))
+            .collect();
+        let (ci, m) = first_missing.unwrap_or((0, 0));
+        return Err(if !not_run.is_empty() {
+            OutputError::Incomplete(format!(
+                "drift samples of {} of {count} shard(s) are missing: shard {} (found {} of {count}); run the missing shards (wavestrike run PIPELINE --shard-index K --shard-count {count}), then wavestrike stats again",
+                not_run.len(),
+                not_run.join(", "),
+                present.len()
+            ))
+        } else {
+            bad(format!(
+                "every shard's file is present but {missing_rows} row(s) are missing (first: member {m} of case `{}`); the files are damaged: rerun with --force",
+                pipeline.cases[ci].name
+            ))
+        });
+    }
+
+    Ok(ensembles
+        .iter()
+        .enumerate()
+        .map(|(ci, e)| {
+            let by_depth: Vec<Vec<Option<f64>>> = drift[ci]
+                .iter()
+                .map(|row| row.iter().map(|v| v.flatten()).collect())
+                .collect();
+            CaseFromDisk {
+                members: e.members.len() as u32,
+                failed_members: failed[ci].iter().filter(|&&f| f).count() as u32,
+                covered_probability: e.covered_probability,
+                statistics: case_statistics(pipeline, ci, e, &by_depth),
+            }
+        })
+        .collect())
 }
 
 fn hostname() -> String {

@@ -2,6 +2,7 @@
 //! pipeline file) and writes through [`atomic`], so a failure leaves no half-written file.
 
 pub mod atomic;
+pub mod parquet;
 pub mod summary;
 
 use std::path::{Path, PathBuf};

@@ -508,11 +508,9 @@ fn drift_from_disk(
     let mut first_missing = None;
     let mut owners = std::collections::BTreeSet::new();
     let mut ordinal = 0u64;
-    for (ci, e) in ensembles.iter().enumerate() {
-        for m in 0..e.members.len() {
-            let absent = (0..depths.len())
-                .filter(|&d| drift[ci][d][m].is_none())
-                .count();
+    for (ci, by_depth) in drift.iter().enumerate() {
+        for m in 0..ensembles[ci].members.len() {
+            let absent = by_depth.iter().filter(|row| row[m].is_none()).count();
             if absent > 0 {
                 missing_rows += absent as u64;
                 first_missing.get_or_insert((ci, m));

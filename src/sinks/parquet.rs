@@ -229,9 +229,13 @@ const STATE_FIELDS: &[(&str, &str, &str, &str, Extract)] = &[
         "velocity, z component (earth frame, z up)",
         |c| c.vz_mps,
     ),
-    ("speed_mps", "final_speed_mps", "m/s", "speed |v|", |c| {
-        c.speed_mps
-    }),
+    (
+        "speed_mps",
+        "final_speed_mps",
+        "m/s",
+        "speed, the magnitude of the velocity",
+        |c| c.speed_mps,
+    ),
     (
         "attack_angle_deg",
         "final_attack_angle_deg",

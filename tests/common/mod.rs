@@ -23,20 +23,10 @@ pub fn wavestrike(args: &[&str]) -> Output {
 
 /// Run `pipeline` into `out` and assert success.
 pub fn run_pipeline(pipeline: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "run",
-        pipeline.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ];
+    let mut args = vec!["run", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
     args.extend_from_slice(extra);
     let o = wavestrike(&args);
-    assert!(
-        o.status.success(),
-        "wavestrike {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert!(o.status.success(), "wavestrike {args:?} failed: {}", String::from_utf8_lossy(&o.stderr));
     o
 }
 
@@ -44,23 +34,9 @@ pub fn run_pipeline(pipeline: &Path, out: &Path, extra: &[&str]) -> Output {
 pub fn client_python() -> PathBuf {
     static PY: OnceLock<PathBuf> = OnceLock::new();
     PY.get_or_init(|| {
-        let o = Command::new("bash")
-            .arg(root().join("tests/clients/setup.sh"))
-            .output()
-            .expect("run setup.sh");
-        assert!(
-            o.status.success(),
-            "tests/clients/setup.sh failed:\n{}\n{}",
-            String::from_utf8_lossy(&o.stdout),
-            String::from_utf8_lossy(&o.stderr)
-        );
-        PathBuf::from(
-            String::from_utf8_lossy(&o.stdout)
-                .trim()
-                .lines()
-                .last()
-                .expect("setup prints the interpreter"),
-        )
+        let o = Command::new("bash").arg(root().join("tests/clients/setup.sh")).output().expect("run setup.sh");
+        assert!(o.status.success(), "tests/clients/setup.sh failed:\n{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        PathBuf::from(String::from_utf8_lossy(&o.stdout).trim().lines().last().expect("setup prints the interpreter"))
     })
     .clone()
 }
@@ -68,11 +44,7 @@ pub fn client_python() -> PathBuf {
 /// Run a client check script (`python` or `node`) with arguments; assert it succeeded and
 /// return its stdout.
 pub fn run_client(interpreter: &Path, script: &Path, args: &[&str]) -> String {
-    let o = Command::new(interpreter)
-        .arg(script)
-        .args(args)
-        .output()
-        .expect("spawn client check");
+    let o = Command::new(interpreter).arg(script).args(args).output().expect("spawn client check");
     assert!(
         o.status.success(),
         "{} {} failed:\nstdout:\n{}\nstderr:\n{}",

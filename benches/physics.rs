@@ -6,9 +6,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use wavestrike::fixtures::{self, PAPER_DEPTHS_M};
-use wavestrike::integrate::{
-    dopri_step, integrate, rk4_step, IntegratorSettings, Method, OdeSystem,
-};
+use wavestrike::integrate::{dopri_step, integrate, rk4_step, IntegratorSettings, Method};
 
 fn core(c: &mut Criterion) {
     let dynamics = fixtures::d0_dynamics();

@@ -11,6 +11,7 @@ pub mod integrate;
 pub mod model;
 pub mod output;
 pub mod pipeline;
+pub mod report;
 pub mod sinks;
 pub mod slicing;
 pub mod slope;

@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Pipeline;
 use crate::pipeline::{RunResult, Shard};
+use crate::report::{self, CaseDrifts, DriftTable};
 use crate::sinks::atomic::write_atomic;
 use crate::sinks::summary::{CaseInput, Summary};
 use crate::sinks::SinkError;
@@ -309,6 +310,35 @@ pub fn write_run(
         clock.time("summary", || Ok(summary.write(&dir.path(SUMMARY_FILE))?))?;
         files.push(SUMMARY_FILE.to_string());
         table = summary.table();
+        let outputs = &pipeline.file.outputs;
+        if outputs.report || outputs.figures {
+            let depths = pipeline.depths_m().len();
+            let tables: Vec<DriftTable> = result
+                .cases
+                .iter()
+                .map(|c| DriftTable::from_case(c, depths))
+                .collect();
+            let drifts: Vec<CaseDrifts> = tables
+                .iter()
+                .zip(&result.cases)
+                .enumerate()
+                .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
+                .collect();
+            if outputs.report {
+                files.extend(clock.time("report", || {
+                    Ok(report::write_report(
+                        &dir.root, pipeline, &summary, &drifts,
+                    )?)
+                })?);
+            }
+            if outputs.figures {
+                files.extend(clock.time("figures", || {
+                    Ok(report::write_figures(
+                        &dir.root, pipeline, &summary, &drifts,
+                    )?)
+                })?);
+            }
+        }
     }
 
     let manifest = ShardManifest {

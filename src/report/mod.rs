@@ -1,0 +1,764 @@
+//! `report.md` and `figures/`: a run set side by side with Chu & Fan's Tables 1-3, the paper's
+//! qualitative findings checked against it, and the figures a reader would otherwise imagine.
+//!
+//! Entry points take plain data so that both a run ([`crate::output::write_run`]) and a recomputation
+//! from the drift samples on disk (`wavestrike stats`) can call them:
+//!
+//! ```text
+//! report::write_all(root, &pipeline, &summary, &[CaseDrifts { case_index, ensemble, drift_by_depth, slope_scaled }])
+//!     -> Result<Vec<String>, SinkError>   // files written, relative to root; honours [outputs] report / figures
+//! ```
+//!
+//! `summary.cases[i]` must describe `pipeline.cases[i]`; `drift_by_depth[d][m]` is member `m`'s drift
+//! at depth `d` (`None` = not reached), members in member order as in `ensemble.members`. Everything
+//! written depends only on these inputs (no times, paths or hosts), so it is byte-identical across
+//! runs, thread counts and shard counts.
+
+pub mod figures;
+pub mod findings;
+pub mod paper;
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::config::Pipeline;
+use crate::model::ModelSwitches;
+use crate::pipeline::{CaseEnsemble, CaseResult};
+use crate::sinks::atomic::write_atomic;
+use crate::sinks::summary::{CaseSummary, Summary};
+use crate::sinks::SinkError;
+
+use findings::{check_findings, Finding, Verdict};
+use paper::Quantile;
+
+/// Name of the report in the output directory.
+pub const REPORT_FILE: &str = "report.md";
+/// Directory of the figures.
+pub const FIGURES_DIR: &str = "figures";
+
+/// A cell agrees with the paper when ours/paper lies within this factor.
+pub const AGREEMENT_FACTOR: f64 = 1.25;
+/// A cell is of the paper's order when ours/paper lies within this factor.
+pub const ORDER_FACTOR: f64 = 2.0;
+
+/// One case's drifts, for the report and figures.
+#[derive(Debug, Clone, Copy)]
+pub struct CaseDrifts<'a> {
+    /// Index into `pipeline.cases` and `summary.cases`.
+    pub case_index: usize,
+    /// The case's slope ensemble (interval probabilities for the quadrature r-PDF).
+    pub ensemble: &'a CaseEnsemble,
+    /// `[depth][member]` drift (m), `None` where the member did not reach the depth.
+    pub drift_by_depth: &'a [Vec<Option<f64>>],
+    /// Scaled slope s of every member (tan μ = σ s), in member order.
+    pub slope_scaled: &'a [f64],
+}
+
+/// Owned drift table of a case, built from a run's [`CaseResult`] (borrow it with [`DriftTable::view`]).
+#[derive(Debug, Clone)]
+pub struct DriftTable {
+    pub drift_by_depth: Vec<Vec<Option<f64>>>,
+    pub slope_scaled: Vec<f64>,
+}
+
+impl DriftTable {
+    /// The table of a whole-run case (its members in member order).
+    pub fn from_case(case: &CaseResult, depths: usize) -> DriftTable {
+        DriftTable {
+            drift_by_depth: (0..depths)
+                .map(|d| case.members.iter().map(|m| m.drift_m(d)).collect())
+                .collect(),
+            slope_scaled: case.members.iter().map(|m| m.member.slope_scaled).collect(),
+        }
+    }
+
+    pub fn view<'a>(&'a self, case_index: usize, ensemble: &'a CaseEnsemble) -> CaseDrifts<'a> {
+        CaseDrifts {
+            case_index,
+            ensemble,
+            drift_by_depth: &self.drift_by_depth,
+            slope_scaled: &self.slope_scaled,
+        }
+    }
+}
+
+/// Write `report.md` and/or `figures/` as `[outputs] report` / `figures` ask; returns the files
+/// written, relative to `root`.
+pub fn write_all(
+    root: &Path,
+    pipeline: &Pipeline,
+    summary: &Summary,
+    cases: &[CaseDrifts],
+) -> Result<Vec<String>, SinkError> {
+    let mut files = Vec::new();
+    if pipeline.file.outputs.report {
+        files.extend(write_report(root, pipeline, summary, cases)?);
+    }
+    if pipeline.file.outputs.figures {
+        files.extend(write_figures(root, pipeline, summary, cases)?);
+    }
+    Ok(files)
+}
+
+/// Write `root/report.md` (whatever `[outputs] report` says).
+pub fn write_report(
+    root: &Path,
+    pipeline: &Pipeline,
+    summary: &Summary,
+    cases: &[CaseDrifts],
+) -> Result<Vec<String>, SinkError> {
+    check_inputs(pipeline, summary, cases, "report")?;
+    let text = render_report(pipeline, summary, cases);
+    write_atomic(&root.join(REPORT_FILE), text.as_bytes())?;
+    Ok(vec![REPORT_FILE.to_string()])
+}
+
+/// Write the PNG and SVG figures under `root/figures/` (whatever `[outputs] figures` says).
+pub fn write_figures(
+    root: &Path,
+    pipeline: &Pipeline,
+    summary: &Summary,
+    cases: &[CaseDrifts],
+) -> Result<Vec<String>, SinkError> {
+    check_inputs(pipeline, summary, cases, "figures")?;
+    figures::write_figures(root, pipeline, summary, cases)
+}
+
+fn check_inputs(
+    pipeline: &Pipeline,
+    summary: &Summary,
+    cases: &[CaseDrifts],
+    sink: &'static str,
+) -> Result<(), SinkError> {
+    if summary.cases.len() != pipeline.cases.len()
+        || summary
+            .cases
+            .iter()
+            .zip(&pipeline.cases)
+            .any(|(s, p)| s.name != p.name)
+    {
+        return Err(SinkError::format(
+            sink,
+            "summary cases do not match the pipeline's cases (same names in the same order)",
+        ));
+    }
+    let depths = pipeline.depths_m().len();
+    for c in cases {
+        let name = pipeline
+            .cases
+            .get(c.case_index)
+            .map(|c| c.name.as_str())
+            .ok_or_else(|| {
+                SinkError::format(sink, format!("case index {} out of range", c.case_index))
+            })?;
+        let members = c.slope_scaled.len();
+        if c.drift_by_depth.len() != depths {
+            return Err(SinkError::format(
+                sink,
+                format!(
+                    "case {name}: {} drift rows for {depths} depths",
+                    c.drift_by_depth.len()
+                ),
+            ));
+        }
+        if c.drift_by_depth.iter().any(|r| r.len() != members) {
+            return Err(SinkError::format(
+                sink,
+                format!("case {name}: a drift row does not have one entry per member ({members})"),
+            ));
+        }
+        if let Some(p) = &c.ensemble.interval_probabilities {
+            if p.len() + 1 != members {
+                return Err(SinkError::format(
+                    sink,
+                    format!(
+                        "case {name}: {members} members for {} slope intervals",
+                        p.len()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A number with three significant digits (fixed notation; tiny values in scientific notation).
+pub fn fmt_num(x: f64) -> String {
+    if !x.is_finite() {
+        return "—".into();
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    if x.abs() < 1e-3 {
+        return format!("{x:.2e}");
+    }
+    let mag = x.abs().log10().floor() as i32;
+    let decimals = (2 - mag).clamp(0, 6) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// A drift in metres (same formatting as [`fmt_num`]).
+pub fn fmt_m(x: f64) -> String {
+    fmt_num(x)
+}
+
+fn opt(x: Option<f64>) -> String {
+    x.map(fmt_num).unwrap_or_else(|| "—".into())
+}
+
+/// One compared cell of Tables 1-3.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    pub table: u32,
+    pub quantile: Quantile,
+    pub case_name: String,
+    pub paper_case: u32,
+    pub depth_m: f64,
+    pub ours_m: Option<f64>,
+    pub paper_m: f64,
+    /// The paper's row is inconsistent (A19): shown, not compared.
+    pub inconsistent: bool,
+}
+
+impl Comparison {
+    /// ours / paper, when both are positive.
+    pub fn ratio(&self) -> Option<f64> {
+        match self.ours_m {
+            Some(o) if o > 0.0 && self.paper_m > 0.0 => Some(o / self.paper_m),
+            _ => None,
+        }
+    }
+    /// Counted in the agreement statistics.
+    pub fn counts(&self) -> bool {
+        !self.inconsistent && self.ratio().is_some()
+    }
+}
+
+/// Every cell of Tables 1-3 this run shares with the paper, in table, depth, case order.
+pub fn comparisons(summary: &Summary) -> Vec<Comparison> {
+    let mut out = Vec::new();
+    for q in Quantile::TABLE_ORDER {
+        for c in &summary.cases {
+            let Some(pc) = paper::matching_case(c.impact_speed_mps, c.peakedness_n, c.slope_sigma)
+            else {
+                continue;
+            };
+            for d in &c.depths {
+                if let Some(cell) = paper::cell(pc, d.depth_m) {
+                    out.push(Comparison {
+                        table: q.table_number(),
+                        quantile: q,
+                        case_name: c.name.clone(),
+                        paper_case: pc,
+                        depth_m: d.depth_m,
+                        ours_m: match q {
+                            Quantile::Q05 => d.q05_m,
+                            Quantile::Q50 => d.q50_m,
+                            Quantile::Q95 => d.q95_m,
+                        },
+                        paper_m: cell.value(q),
+                        inconsistent: cell.inconsistent,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Median and maximum of |ln(ours/paper)| over the consistent cells, with the worst cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Agreement {
+    pub cells: usize,
+    pub median_abs_ln: f64,
+    pub max_abs_ln: f64,
+    /// (case name, depth) of the maximum.
+    pub worst: (String, f64),
+    pub within_agreement: usize,
+    pub within_order: usize,
+}
+
+pub fn agreement<'a>(cells: impl IntoIterator<Item = &'a Comparison>) -> Option<Agreement> {
+    let mut v: Vec<(f64, &Comparison)> = cells
+        .into_iter()
+        .filter(|c| c.counts())
+        .map(|c| (c.ratio().unwrap_or(1.0).ln().abs(), c))
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = v.len();
+    let median = if n % 2 == 1 {
+        v[n / 2].0
+    } else {
+        0.5 * (v[n / 2 - 1].0 + v[n / 2].0)
+    };
+    let (max, worst) = v[n - 1];
+    Some(Agreement {
+        cells: n,
+        median_abs_ln: median,
+        max_abs_ln: max,
+        worst: (worst.case_name.clone(), worst.depth_m),
+        within_agreement: v
+            .iter()
+            .filter(|x| x.0 <= AGREEMENT_FACTOR.ln() + 1e-12)
+            .count(),
+        within_order: v
+            .iter()
+            .filter(|x| x.0 <= ORDER_FACTOR.ln() + 1e-12)
+            .count(),
+    })
+}
+
+fn agreement_line(a: &Option<Agreement>) -> String {
+    match a {
+        None => "no consistent cell to compare".into(),
+        Some(a) => format!(
+            "{} consistent cells: median |ln(ours/paper)| = {} (factor {}), max = {} (factor {}, {} at {} m); {} within ×/÷ {}, {} within ×/÷ {}",
+            a.cells,
+            fmt_num(a.median_abs_ln),
+            fmt_num(a.median_abs_ln.exp()),
+            fmt_num(a.max_abs_ln),
+            fmt_num(a.max_abs_ln.exp()),
+            a.worst.0,
+            fmt_num(a.worst.1),
+            a.within_agreement,
+            AGREEMENT_FACTOR,
+            a.within_order,
+            ORDER_FACTOR
+        ),
+    }
+}
+
+/// How the run's model and body differ from D0 (model.md §5.2): the names of the differing keys.
+fn d0_differences(pipeline: &Pipeline) -> Vec<String> {
+    let mut diffs = Vec::new();
+    let ours = serde_json::to_value(&pipeline.file.model).ok();
+    let d0 = serde_json::to_value(ModelSwitches::default()).ok();
+    if let (Some(serde_json::Value::Object(a)), Some(serde_json::Value::Object(b))) = (ours, d0) {
+        for (k, v) in &a {
+            if b.get(k) != Some(v) {
+                diffs.push(format!("model.{k}"));
+            }
+        }
+    }
+    if let Ok(mk84) = crate::body::BodySpec::preset("mk84") {
+        if pipeline.body != mk84 {
+            diffs.push("body (not the mk84 preset)".into());
+        }
+    }
+    diffs
+}
+
+fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -> String {
+    let mut s = String::new();
+    let d0 = d0_differences(pipeline);
+    let _ = writeln!(s, "# wavestrike report: {}\n", summary.pipeline);
+    let _ = writeln!(
+        s,
+        "Pipeline `{}` (sha256 `{}`), seed {}, wavestrike {}. Reference: Chu & Fan, \"Wave effect on the trajectory of a high-speed rigid body in a water column\", Tables 1-3 and conclusions; the physics reading is model.md.\n",
+        summary.pipeline, summary.pipeline_sha256, summary.seed, summary.crate_version
+    );
+    if d0.is_empty() {
+        let _ = writeln!(
+            s,
+            "Model: the literal reading **D0** (model.md §5.2): every model switch and the body at their D0 defaults.\n"
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "Model: **not D0**; differs from model.md §5.2 in: {}.\n",
+            d0.join(", ")
+        );
+    }
+
+    // Cases.
+    let _ = writeln!(s, "## Cases\n");
+    let _ = writeln!(
+        s,
+        "| case | V (m/s) | n | σ | sampling | members | failed | F(s_max) | paper case |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for c in &summary.cases {
+        let pc = paper::matching_case(c.impact_speed_mps, c.peakedness_n, c.slope_sigma);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            c.name,
+            fmt_num(c.impact_speed_mps),
+            fmt_num(c.peakedness_n),
+            fmt_num(c.slope_sigma),
+            c.sampling,
+            c.members,
+            c.failed_members,
+            c.covered_probability
+                .map(|p| format!("{p:.4}"))
+                .unwrap_or_else(|| "—".into()),
+            pc.map(|p| format!("Case {p}"))
+                .unwrap_or_else(|| "none".into())
+        );
+    }
+    s.push('\n');
+
+    // Tables 1-3.
+    let comps = comparisons(summary);
+    let _ = writeln!(s, "## Tables 1-3: ours against the paper\n");
+    let _ = writeln!(
+        s,
+        "Drift r (m) of the centre of mass from the impact point. For each case: ours, the paper's value where the case's (V, n, σ) and the depth match a paper cell, and the ratio ours/paper. `*` marks the paper's internally inconsistent rows (model.md A19: Case 1 and Case 2 at 91.4 m, Case 4 at 12.2 m; all three quantiles of such a row are shown but not compared). `—`: no paper value (or no value of ours).\n"
+    );
+    let mut per_table = Vec::new();
+    for q in Quantile::TABLE_ORDER {
+        let _ = writeln!(
+            s,
+            "### Table {}: {} (m)\n",
+            q.table_number(),
+            match q {
+                Quantile::Q50 => "median q0.5",
+                Quantile::Q95 => "q0.95",
+                Quantile::Q05 => "q0.05",
+            }
+        );
+        let mut header = String::from("| depth (m) |");
+        let mut rule = String::from("|---|");
+        for c in &summary.cases {
+            let _ = write!(header, " {0} ours | {0} paper | ratio |", c.name);
+            rule.push_str("---|---|---|");
+        }
+        let _ = writeln!(s, "{header}\n{rule}");
+        for d in pipeline.depths_m() {
+            let _ = write!(s, "| {} |", fmt_num(*d));
+            for c in &summary.cases {
+                let ours = c
+                    .depths
+                    .iter()
+                    .find(|x| paper::same_parameter(x.depth_m, *d))
+                    .and_then(|x| match q {
+                        Quantile::Q05 => x.q05_m,
+                        Quantile::Q50 => x.q50_m,
+                        Quantile::Q95 => x.q95_m,
+                    });
+                let comp = comps.iter().find(|k| {
+                    k.quantile == q && k.case_name == c.name && paper::same_parameter(k.depth_m, *d)
+                });
+                match comp {
+                    Some(k) => {
+                        let star = if k.inconsistent { "*" } else { "" };
+                        let ratio = k
+                            .ratio()
+                            .map(|r| format!("{}{star}", fmt_num(r)))
+                            .unwrap_or_else(|| "—".into());
+                        // The paper's values as printed (shortest decimal form).
+                        let _ = write!(s, " {} | {}{star} | {} |", opt(ours), k.paper_m, ratio);
+                    }
+                    None => {
+                        let _ = write!(s, " {} | — | — |", opt(ours));
+                    }
+                }
+            }
+            s.push('\n');
+        }
+        let a = agreement(comps.iter().filter(|k| k.quantile == q));
+        let _ = writeln!(
+            s,
+            "\nAgreement, Table {}: {}.\n",
+            q.table_number(),
+            agreement_line(&a)
+        );
+        per_table.push((q, a));
+    }
+
+    let all = agreement(comps.iter());
+    let _ = writeln!(s, "### Agreement over Tables 1-3\n");
+    let _ = writeln!(s, "All three tables: {}.\n", agreement_line(&all));
+    let depths_compared: Vec<f64> = {
+        let mut v: Vec<f64> = comps
+            .iter()
+            .filter(|k| k.counts())
+            .map(|k| k.depth_m)
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup_by(|a, b| paper::same_parameter(*a, *b));
+        v
+    };
+    let mut depth_medians = Vec::new();
+    if !depths_compared.is_empty() {
+        let _ = writeln!(
+            s,
+            "| depth (m) | cells | median ours/paper | min | max |\n|---|---|---|---|---|"
+        );
+        for d in &depths_compared {
+            let mut r: Vec<f64> = comps
+                .iter()
+                .filter(|k| k.counts() && paper::same_parameter(k.depth_m, *d))
+                .filter_map(Comparison::ratio)
+                .collect();
+            r.sort_by(f64::total_cmp);
+            let med = median(&r);
+            depth_medians.push((*d, med));
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} |",
+                fmt_num(*d),
+                r.len(),
+                fmt_num(med),
+                fmt_num(r[0]),
+                fmt_num(r[r.len() - 1])
+            );
+        }
+        s.push('\n');
+    }
+
+    // Findings.
+    let found = check_findings(summary, cases);
+    let _ = writeln!(s, "## The paper's qualitative findings (model.md §5.3)\n");
+    let _ = writeln!(
+        s,
+        "Each finding is checked by code against this run's numbers; \"not checked\" means the run lacks the cases or depths it needs. Cases are identified by their parameters (Case 1 = V 300 m/s, n 2, σ 0.2), and items 3, 4 and 8 compare every pair of cases that differ in one parameter only. Thresholds: item 4 \"≈\" = within ×/÷ {}; item 6 q0.05/q0.95 ≥ {}; item 7 |r| ≤ {:.0e} m.\n",
+        findings::MEDIAN_SIMILARITY_FACTOR,
+        findings::WEAK_SLOPE_DEPENDENCE_RATIO,
+        findings::ZERO_SLOPE_DRIFT_TOLERANCE_M
+    );
+    let _ = writeln!(
+        s,
+        "| # | finding | verdict | deciding numbers |\n|---|---|---|---|"
+    );
+    for f in &found {
+        let _ = writeln!(
+            s,
+            "| {} | {} | **{}** | {} |",
+            f.number,
+            f.statement,
+            f.verdict.label(),
+            f.evidence.replace('|', "\\|")
+        );
+    }
+    s.push('\n');
+
+    // Plain statement.
+    let _ = writeln!(s, "## What this run reproduces and what it does not\n");
+    render_plain_statement(&mut s, &d0, &comps, &depth_medians, &found);
+
+    // Our own numbers.
+    let _ = writeln!(s, "## Statistics of this run\n");
+    let _ = writeln!(
+        s,
+        "Per case and depth: quantiles, probability-weighted mean, standard deviation and skewness of r, P(r ≤ {} m), members that reached the depth.\n",
+        fmt_num(summary.clearance_radius_m)
+    );
+    for c in &summary.cases {
+        render_case_stats(&mut s, c, summary.clearance_radius_m);
+    }
+
+    if pipeline.file.outputs.figures {
+        let _ = writeln!(s, "## Figures\n");
+        for (file, caption) in figures::figure_list(summary, cases) {
+            let svg = file.trim_end_matches(".png");
+            let _ = writeln!(s, "- [{file}]({file}) — {caption} (also [SVG]({svg}.svg))");
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn median(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 {
+        sorted[n / 2]
+    } else {
+        0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+    }
+}
+
+fn cell_label(k: &Comparison) -> String {
+    format!("{} {} m", k.case_name, fmt_num(k.depth_m))
+}
+
+fn render_plain_statement(
+    s: &mut String,
+    d0: &[String],
+    comps: &[Comparison],
+    depth_medians: &[(f64, f64)],
+    found: &[Finding],
+) {
+    let model = if d0.is_empty() {
+        "The literal model D0"
+    } else {
+        "This model configuration (not D0)"
+    };
+    let counted: Vec<&Comparison> = comps.iter().filter(|k| k.counts()).collect();
+    if counted.is_empty() {
+        let _ = writeln!(
+            s,
+            "No case and depth of this run matches a consistent cell of the paper's tables, so no cell is compared.\n"
+        );
+    } else {
+        for q in Quantile::TABLE_ORDER {
+            let cells: Vec<&&Comparison> = counted.iter().filter(|k| k.quantile == q).collect();
+            if cells.is_empty() {
+                continue;
+            }
+            let agree: Vec<String> = cells
+                .iter()
+                .filter(|k| {
+                    k.ratio()
+                        .is_some_and(|r| r.ln().abs() <= AGREEMENT_FACTOR.ln() + 1e-12)
+                })
+                .map(|k| cell_label(k))
+                .collect();
+            let order: Vec<String> = cells
+                .iter()
+                .filter(|k| {
+                    k.ratio().is_some_and(|r| {
+                        let l = r.ln().abs();
+                        l > AGREEMENT_FACTOR.ln() + 1e-12 && l <= ORDER_FACTOR.ln() + 1e-12
+                    })
+                })
+                .map(|k| cell_label(k))
+                .collect();
+            let list = |v: &[String]| {
+                if v.is_empty() {
+                    "none".to_string()
+                } else {
+                    v.join(", ")
+                }
+            };
+            let _ = writeln!(
+                s,
+                "- Table {} ({}): {} of {} cells within ×/÷ {} of the paper ({}); {} more within ×/÷ {} ({}); the other {} differ by more.",
+                q.table_number(),
+                q.label(),
+                agree.len(),
+                cells.len(),
+                AGREEMENT_FACTOR,
+                list(&agree),
+                order.len(),
+                ORDER_FACTOR,
+                list(&order),
+                cells.len() - agree.len() - order.len()
+            );
+        }
+        let high: Vec<String> = depth_medians
+            .iter()
+            .filter(|(_, m)| *m > ORDER_FACTOR)
+            .map(|(d, m)| format!("{} m (×{})", fmt_num(*d), fmt_num(*m)))
+            .collect();
+        let low: Vec<String> = depth_medians
+            .iter()
+            .filter(|(_, m)| *m < 1.0 / ORDER_FACTOR)
+            .map(|(d, m)| format!("{} m (×{})", fmt_num(*d), fmt_num(*m)))
+            .collect();
+        if !high.is_empty() {
+            let _ = writeln!(
+                s,
+                "- {model} drifts more than {} times the paper's (median ours/paper over the depth's cells) at: {}.",
+                ORDER_FACTOR,
+                high.join(", ")
+            );
+        }
+        if !low.is_empty() {
+            let _ = writeln!(
+                s,
+                "- {model} drifts less than 1/{} of the paper's at: {}.",
+                ORDER_FACTOR,
+                low.join(", ")
+            );
+        }
+        s.push('\n');
+    }
+    let by = |v: Verdict| -> String {
+        let n: Vec<String> = found
+            .iter()
+            .filter(|f| f.verdict == v)
+            .map(|f| f.number.to_string())
+            .collect();
+        if n.is_empty() {
+            "none".into()
+        } else {
+            n.join(", ")
+        }
+    };
+    let _ = writeln!(
+        s,
+        "Qualitative findings: hold {}; fail {}; not checked {}; informational {}.\n",
+        by(Verdict::Holds),
+        by(Verdict::Fails),
+        by(Verdict::NotApplicable),
+        by(Verdict::Informational)
+    );
+    let _ = writeln!(
+        s,
+        "Exact agreement with the paper's numbers is not achievable from public information: the paper does not give the torque direction, reference area and length, Reynolds length scale, the meaning and unit of Ω, or the water-entry mechanism (model.md §4, A3-A6 and A18), and no default has been tuned to the tables. Compare shapes and orders of magnitude; the cells and findings above say which of them this run reproduces.\n"
+    );
+}
+
+fn render_case_stats(s: &mut String, c: &CaseSummary, clearance_m: f64) {
+    let _ = writeln!(
+        s,
+        "### {} (V = {} m/s, n = {}, σ = {}; {} members, {})\n",
+        c.name,
+        fmt_num(c.impact_speed_mps),
+        fmt_num(c.peakedness_n),
+        fmt_num(c.slope_sigma),
+        c.members,
+        c.sampling
+    );
+    let mc = c.depths.iter().any(|d| d.quantile_ci_m.is_some());
+    let _ = write!(
+        s,
+        "| depth (m) | q0.05 | q0.5 | q0.95 | mean | std | skewness | P(r ≤ {} m) | reached | excluded prob. |",
+        fmt_num(clearance_m)
+    );
+    if mc {
+        s.push_str(" 95 % CI q0.05 | CI q0.5 | CI q0.95 |");
+    }
+    s.push('\n');
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|");
+    if mc {
+        s.push_str("---|---|---|");
+    }
+    s.push('\n');
+    for d in &c.depths {
+        let _ = write!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            fmt_num(d.depth_m),
+            opt(d.q05_m),
+            opt(d.q50_m),
+            opt(d.q95_m),
+            opt(d.mean_m),
+            opt(d.std_m),
+            opt(d.skewness),
+            d.p_within_clearance
+                .map(|p| format!("{p:.3}"))
+                .unwrap_or_else(|| "—".into()),
+            d.reached,
+            fmt_num(d.excluded_probability)
+        );
+        if mc {
+            match d.quantile_ci_m {
+                Some(ci) => {
+                    for (lo, hi) in ci {
+                        let _ = write!(s, " {}-{} |", fmt_num(lo), fmt_num(hi));
+                    }
+                }
+                None => s.push_str(" — | — | — |"),
+            }
+        }
+        s.push('\n');
+    }
+    s.push('\n');
+}
+
+#[cfg(test)]
+mod tests;

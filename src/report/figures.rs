@@ -271,6 +271,8 @@ impl Figure for SpdfFigure {
             .x_desc("scaled slope s = tan μ / σ (dimensionless)")
             .y_desc("p(s) (per unit s)")
             .label_style((FONT, 15))
+            .x_label_formatter(&|v| fmt_num(*v))
+            .y_label_formatter(&|v| fmt_num(*v))
             .axis_desc_style((FONT, 17))
             .draw()
             .map_err(err)?;
@@ -434,6 +436,8 @@ impl Figure for RPdfFigure {
                 .x_labels(6)
                 .y_labels(6)
                 .label_style((FONT, 13))
+                .x_label_formatter(&|v| fmt_num(*v))
+                .y_label_formatter(&|v| fmt_num(*v))
                 .axis_desc_style((FONT, 15))
                 .draw()
                 .map_err(err)?;
@@ -484,7 +488,13 @@ impl Figure for RPdfFigure {
                     }
                 }
             }
-            legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+            // Keep the legend off the mass of the PDF.
+            let mid = 0.5 * (p.x.0 + p.x.1);
+            let pos = match p.ours_q[1] {
+                Some(m) if m < mid => SeriesLabelPosition::UpperRight,
+                _ => SeriesLabelPosition::UpperLeft,
+            };
+            legend(&mut chart, pos)?;
         }
         Ok(())
     }
@@ -585,8 +595,9 @@ impl Figure for QuantileFigure {
             .x_desc("depth H (m)")
             .y_desc(ydesc)
             .label_style((FONT, 15))
-            .axis_desc_style((FONT, 17))
+            .x_label_formatter(&|v| fmt_num(*v))
             .y_label_formatter(&|v| fmt_num(*v))
+            .axis_desc_style((FONT, 17))
             .draw()
             .map_err(err)?;
         let x_max = self.x_max;
@@ -722,6 +733,8 @@ impl Figure for SlopeFigure {
                 .x_labels(6)
                 .y_labels(6)
                 .label_style((FONT, 13))
+                .x_label_formatter(&|v| fmt_num(*v))
+                .y_label_formatter(&|v| fmt_num(*v))
                 .axis_desc_style((FONT, 15))
                 .draw()
                 .map_err(err)?;

@@ -239,18 +239,20 @@ fn paper_pipeline_cases_and_depths_match_the_paper_cells_on_constructed_input() 
     let files = report::write_all(dir.path(), &pipeline, &summary, &drifts).unwrap();
     let report = fs::read_to_string(dir.path().join("report.md")).unwrap();
     for k in 1..=4 {
-        assert!(
-            report.contains(&format!("| case{k} |")) && report.contains(&format!("| Case {k} |")),
-            "{report}"
-        );
+        let row = report
+            .lines()
+            .find(|l| l.starts_with(&format!("| case{k} |")))
+            .expect("case row");
+        assert!(row.ends_with(&format!("| Case {k} |")), "{row}");
     }
+    let extra = report
+        .lines()
+        .find(|l| l.starts_with("| extra |"))
+        .expect("extra case row");
     assert!(
-        report.contains("| extra | 250 | 10 | 0.2 | quadrature | 11 | 0 |"),
-        "{report}"
-    );
-    assert!(
-        report.contains("| extra | 250 | 10 | 0.2 | quadrature | 11 | 0 | 1.0000 | none |")
-            || report.contains("| none |")
+        extra.starts_with("| extra | 250 | 10 | 0.2 | quadrature | 11 | 0 |")
+            && extra.ends_with("| none |"),
+        "{extra}"
     );
     // Every consistent cell compared, ratio 1.1; the 100 m row and the extra case have no paper value.
     assert!(
@@ -284,6 +286,10 @@ fn paper_pipeline_cases_and_depths_match_the_paper_cells_on_constructed_input() 
     );
     let f7 = report.lines().find(|l| l.starts_with("| 7 |")).unwrap();
     assert!(f7.contains("**holds**"), "{f7}");
+    assert!(
+        report.contains("Findings this run reproduces:\n\n- (1) median drift q0.5 increases"),
+        "{report}"
+    );
 
     // Files: the report, then the s-PDF and three figures per case, PNG and SVG.
     assert_eq!(files[0], "report.md");

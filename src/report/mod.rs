@@ -676,26 +676,26 @@ fn render_plain_statement(
         }
         s.push('\n');
     }
-    let by = |v: Verdict| -> String {
-        let n: Vec<String> = found
+    for (v, head) in [
+        (Verdict::Holds, "Findings this run reproduces"),
+        (Verdict::Fails, "Findings this run does not reproduce"),
+        (Verdict::NotApplicable, "Findings this run cannot check"),
+    ] {
+        let items: Vec<String> = found
             .iter()
             .filter(|f| f.verdict == v)
-            .map(|f| f.number.to_string())
+            .map(|f| format!("({}) {}", f.number, f.statement))
             .collect();
-        if n.is_empty() {
-            "none".into()
+        if items.is_empty() {
+            let _ = writeln!(s, "{head}: none.\n");
         } else {
-            n.join(", ")
+            let _ = writeln!(s, "{head}:\n");
+            for i in items {
+                let _ = writeln!(s, "- {i}");
+            }
+            s.push('\n');
         }
-    };
-    let _ = writeln!(
-        s,
-        "Qualitative findings: hold {}; fail {}; not checked {}; informational {}.\n",
-        by(Verdict::Holds),
-        by(Verdict::Fails),
-        by(Verdict::NotApplicable),
-        by(Verdict::Informational)
-    );
+    }
     let _ = writeln!(
         s,
         "Exact agreement with the paper's numbers is not achievable from public information: the paper does not give the torque direction, reference area and length, Reynolds length scale, the meaning and unit of Ω, or the water-entry mechanism (model.md §4, A3-A6 and A18), and no default has been tuned to the tables. Compare shapes and orders of magnitude; the cells and findings above say which of them this run reproduces.\n"

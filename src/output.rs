@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Pipeline;
 use crate::pipeline::{RunResult, Shard};
+use crate::report::{self, CaseDrifts, DriftTable};
 use crate::sinks::atomic::write_atomic;
 use crate::sinks::parquet;
 use crate::sinks::summary::{CaseInput, Summary};
@@ -314,6 +315,35 @@ pub fn write_run(
         clock.time("summary", || Ok(summary.write(&dir.path(SUMMARY_FILE))?))?;
         files.push(SUMMARY_FILE.to_string());
         table = summary.table();
+        let outputs = &pipeline.file.outputs;
+        if outputs.report || outputs.figures {
+            let depths = pipeline.depths_m().len();
+            let tables: Vec<DriftTable> = result
+                .cases
+                .iter()
+                .map(|c| DriftTable::from_case(c, depths))
+                .collect();
+            let drifts: Vec<CaseDrifts> = tables
+                .iter()
+                .zip(&result.cases)
+                .enumerate()
+                .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
+                .collect();
+            if outputs.report {
+                files.extend(clock.time("report", || {
+                    Ok(report::write_report(
+                        &dir.root, pipeline, &summary, &drifts,
+                    )?)
+                })?);
+            }
+            if outputs.figures {
+                files.extend(clock.time("figures", || {
+                    Ok(report::write_figures(
+                        &dir.root, pipeline, &summary, &drifts,
+                    )?)
+                })?);
+            }
+        }
         whole_summary = Some(summary);
     }
     if pipeline.file.outputs.parquet {
@@ -399,9 +429,15 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
     let summary = Summary::build(&pipeline, &inputs);
     summary.write(&root.join(SUMMARY_FILE))?;
     parquet::write_stats(root, &pipeline, &summary)?;
+    let drifts: Vec<CaseDrifts> = cases
+        .iter()
+        .enumerate()
+        .map(|(ci, c)| c.drift.view(ci, &c.ensemble))
+        .collect();
+    report::write_all(root, &pipeline, &summary, &drifts)?;
     let merged = write_merged_manifest(root, &pipeline)?;
     let footer = format!(
-        "wavestrike stats: {} drift rows from {} shard file(s) of `{}` ({} of {} shard manifests complete); wrote {SUMMARY_FILE} and {}/ in {}",
+        "wavestrike stats: {} drift rows from {} shard file(s) of `{}` ({} of {} shard manifests complete); wrote {SUMMARY_FILE}, {}/, the report and figures in {}",
         table.num_rows(),
         table.files.len(),
         pipeline.name(),
@@ -418,6 +454,8 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
 
 /// One case rebuilt from the drift samples.
 struct CaseFromDisk {
+    ensemble: crate::pipeline::CaseEnsemble,
+    drift: DriftTable,
     members: u32,
     failed_members: u32,
     covered_probability: Option<f64>,
@@ -554,6 +592,11 @@ fn drift_from_disk(
                 failed_members: failed[ci].iter().filter(|&&f| f).count() as u32,
                 covered_probability: e.covered_probability,
                 statistics: case_statistics(pipeline, ci, e, &by_depth),
+                drift: DriftTable {
+                    drift_by_depth: by_depth,
+                    slope_scaled: e.members.iter().map(|m| m.slope_scaled).collect(),
+                },
+                ensemble: e.clone(),
             }
         })
         .collect())

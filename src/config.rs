@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::body::BodySpec;
-use crate::integrate::{IntegratorSettings, Method, StopSettings};
+use crate::integrate::{IntegratorSettings, StopSettings};
 use crate::model::ModelSwitches;
 use crate::stats::StatsOptions;
 
@@ -279,8 +279,24 @@ pub struct Pipeline {
 pub enum ConfigError {
     #[error("{file}: cannot read: {message}")]
     Read { file: String, message: String },
-    #[error("{file}: {message}")]
-    Parse { file: String, message: String },
+    /// Not TOML at all (a syntax error): no key to name, so the line and column instead.
+    #[error("{file}:{line}:{column}: not valid TOML: {message}")]
+    Parse {
+        file: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
+    /// Valid TOML that does not fit the schema: an unknown key, a wrong type, a missing key, a
+    /// negative or too-large integer. `message` says what was found and what is allowed.
+    #[error("{file}:{line}:{column}: `{key}`: {message}")]
+    Schema {
+        file: String,
+        key: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
     #[error("{file}: `{key}` = {value} is out of range: allowed {allowed}")]
     OutOfRange {
         file: String,
@@ -288,10 +304,11 @@ pub enum ConfigError {
         value: String,
         allowed: String,
     },
-    #[error("{file}: `{key}`: {message}")]
+    #[error("{file}: `{key}` = {value} is not allowed: {message}")]
     Invalid {
         file: String,
         key: String,
+        value: String,
         message: String,
     },
 }
@@ -322,10 +339,16 @@ impl Checker<'_> {
     fn open_unit(&self, key: &str, v: f64) -> Result<(), ConfigError> {
         self.range(key, v, v > 0.0 && v < 1.0, "0 < value < 1")
     }
-    fn invalid(&self, key: &str, message: impl Into<String>) -> ConfigError {
+    fn invalid(
+        &self,
+        key: &str,
+        value: impl std::fmt::Display,
+        message: impl Into<String>,
+    ) -> ConfigError {
         ConfigError::Invalid {
             file: self.file.to_string(),
             key: key.to_string(),
+            value: value.to_string(),
             message: message.into(),
         }
     }
@@ -362,10 +385,8 @@ impl Pipeline {
 
     /// Parse and validate TOML text; `source_name` is used in messages.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Pipeline, ConfigError> {
-        let file: PipelineFile = toml::from_str(text).map_err(|e| ConfigError::Parse {
-            file: source_name.to_string(),
-            message: e.to_string(),
-        })?;
+        let file: PipelineFile =
+            toml::from_str(text).map_err(|e| schema_error(text, source_name, &e))?;
         Pipeline::from_file(file, text.to_string(), source_name)
     }
 
@@ -382,7 +403,7 @@ impl Pipeline {
                 .chars()
                 .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
         {
-            return Err(c.invalid("name", "must be non-empty ASCII letters, digits, '-', '_' or '.' (it names the output directory)"));
+            return Err(c.invalid("name", format!("{:?}", file.name), "allowed a non-empty name of ASCII letters, digits, '-', '_' or '.' (it names the output directory)"));
         }
         // Depths.
         c.count(
@@ -445,10 +466,14 @@ impl Pipeline {
                     .chars()
                     .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
             {
-                return Err(c.invalid(&k("name"), "must be non-empty ASCII letters, digits, '-', '_' or '.' (it names output files)"));
+                return Err(c.invalid(&k("name"), format!("{:?}", cc.name), "allowed a non-empty name of ASCII letters, digits, '-', '_' or '.' (it names output files)"));
             }
             if file.cases[..i].iter().any(|o| o.name == cc.name) {
-                return Err(c.invalid(&k("name"), format!("duplicate case name `{}`", cc.name)));
+                return Err(c.invalid(
+                    &k("name"),
+                    format!("{:?}", cc.name),
+                    "allowed a name no earlier case has (case names are unique)",
+                ));
             }
             c.positive(&k("impact_speed_mps"), cc.impact_speed_mps)?;
             c.range(
@@ -469,7 +494,8 @@ impl Pipeline {
                     if cc.intervals.is_some() || cc.s_max.is_some() {
                         return Err(c.invalid(
                             &k("monte_carlo_members"),
-                            "a Monte Carlo case takes no `intervals` or `s_max`",
+                            n,
+                            "a Monte Carlo case takes no `intervals` or `s_max` (allowed: remove them, or remove monte_carlo_members for a quadrature case)",
                         ));
                     }
                     Sampling::MonteCarlo {
@@ -535,9 +561,137 @@ impl Pipeline {
     }
 }
 
+/// Turn a toml error into a [`ConfigError`] naming the key path of the offending key or value.
+fn schema_error(text: &str, source_name: &str, e: &toml::de::Error) -> ConfigError {
+    let span = e.span().unwrap_or(0..0);
+    let (line, column) = line_column(text, span.start);
+    let mut message = e.message().trim().to_string();
+    // Say what was found when toml does not (e.g. `1e400`: "floating-point number overflowed").
+    if let Some(found) = text.get(span.clone()).map(str::trim) {
+        if !found.is_empty()
+            && found.len() <= 80
+            && !found.contains('\n')
+            && !message.contains(found)
+        {
+            message.push_str(&format!(" (found `{found}`)"));
+        }
+    }
+    for (ty, max) in [("u64", u64::MAX), ("u32", u32::MAX as u64)] {
+        if message.contains(&format!("expected {ty}")) {
+            message.push_str(&format!("; allowed a whole number in [0, {max}]"));
+        }
+    }
+    if message.starts_with("floating-point number overflowed") {
+        message.push_str("; allowed a finite number");
+    }
+    // A document that is not TOML fails here; one that is fails only the schema.
+    match toml::de::DeTable::parse(text) {
+        Err(_) => ConfigError::Parse {
+            file: source_name.to_string(),
+            line,
+            column,
+            message,
+        },
+        Ok(doc) => {
+            let mut key = String::new();
+            walk_table(doc.get_ref(), &span, &mut key);
+            // Name the key itself when the message is about one the span does not cover.
+            for prefix in ["unknown field `", "missing field `"] {
+                if let Some(rest) = message.strip_prefix(prefix) {
+                    if let Some(field) = rest.split('`').next() {
+                        if key != field && !key.ends_with(&format!(".{field}")) {
+                            push_key(&mut key, field);
+                        }
+                    }
+                }
+            }
+            if key.is_empty() {
+                key = "(top level)".into();
+            }
+            ConfigError::Schema {
+                file: source_name.to_string(),
+                key,
+                line,
+                column,
+                message,
+            }
+        }
+    }
+}
+
+/// 1-based line and column (in characters) of byte offset `at`.
+fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let at = at.min(text.len());
+    let before = text.get(..at).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+fn span_holds(span: &std::ops::Range<usize>, at: &std::ops::Range<usize>) -> bool {
+    span.start <= at.start && at.end <= span.end && span.start < span.end
+}
+
+fn push_key(path: &mut String, key: &str) {
+    if !path.is_empty() {
+        path.push('.');
+    }
+    path.push_str(key);
+}
+
+/// Append to `path` the keys (and `[i]` indices) leading to the innermost item whose span holds `at`.
+fn walk_table(t: &toml::de::DeTable, at: &std::ops::Range<usize>, path: &mut String) {
+    for (k, v) in t.iter() {
+        if span_holds(&k.span(), at) {
+            push_key(path, k.get_ref());
+            return;
+        }
+        if span_holds(&v.span(), at) {
+            push_key(path, k.get_ref());
+            walk_value(v.get_ref(), at, path);
+            return;
+        }
+    }
+    // Tables opened by a `[header]` may not span their body: look inside every sub-table.
+    for (k, v) in t.iter() {
+        let before = path.len();
+        push_key(path, k.get_ref());
+        let inner = path.len();
+        walk_value(v.get_ref(), at, path);
+        if path.len() > inner {
+            return;
+        }
+        path.truncate(before);
+    }
+}
+
+fn walk_value(v: &toml::de::DeValue, at: &std::ops::Range<usize>, path: &mut String) {
+    match v {
+        toml::de::DeValue::Table(t) => walk_table(t, at, path),
+        toml::de::DeValue::Array(a) => {
+            for (i, e) in a.iter().enumerate() {
+                let before = path.len();
+                path.push_str(&format!("[{i}]"));
+                let inner = path.len();
+                if span_holds(&e.span(), at) {
+                    walk_value(e.get_ref(), at, path);
+                    return;
+                }
+                walk_value(e.get_ref(), at, path);
+                if path.len() > inner {
+                    return;
+                }
+                path.truncate(before);
+            }
+        }
+        _ => {}
+    }
+}
+
 fn resolve_body(b: &BodyConfig, c: &Checker) -> Result<BodySpec, ConfigError> {
     let preset = b.preset.as_deref().unwrap_or("mk84");
-    let mut spec = BodySpec::preset(preset).map_err(|e| c.invalid("body.preset", e.to_string()))?;
+    let mut spec = BodySpec::preset(preset)
+        .map_err(|e| c.invalid("body.preset", format!("{preset:?}"), e.to_string()))?;
     let set = |dst: &mut f64, v: Option<f64>| {
         if let Some(v) = v {
             *dst = v;
@@ -629,14 +783,18 @@ fn validate_integrator(s: &IntegratorSettings, c: &Checker) -> Result<(), Config
     c.positive("integrator.max_step_s", s.max_step_s)?;
     c.positive("integrator.min_step_s", s.min_step_s)?;
     if s.min_step_s > s.max_step_s {
-        return Err(c.invalid(
-            "integrator.min_step_s",
-            "must not exceed integrator.max_step_s",
-        ));
+        return Err(ConfigError::OutOfRange {
+            file: c.file.to_string(),
+            key: "integrator.min_step_s".into(),
+            value: format!("{}", s.min_step_s),
+            allowed: format!(
+                "a finite number > 0 and <= integrator.max_step_s = {}",
+                s.max_step_s
+            ),
+        });
     }
     c.open_unit("integrator.safety_factor", s.safety_factor)?;
     c.count("integrator.max_steps", s.max_steps, 1, u64::MAX)?;
-    let _ = Method::default();
     Ok(())
 }
 

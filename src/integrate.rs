@@ -161,7 +161,13 @@ impl StopReason {
             StopReason::StepLimit => "step-limit",
         }
     }
-    /// A numerical failure quarantines the member; the physical stops do not.
+    /// The member stopped before the deepest requested depth, for any reason (a numerical failure,
+    /// the time limit, a speed stall): it is quarantined, i.e. listed with its reason in the
+    /// manifest and the member outputs and counted as excluded at every depth it did not reach.
+    pub fn is_quarantined(self) -> bool {
+        self != StopReason::ReachedDeepestDepth
+    }
+    /// A numerical failure (as opposed to a physical stop).
     pub fn is_failure(self) -> bool {
         matches!(
             self,

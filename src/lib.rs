@@ -5,6 +5,7 @@
 //! [`sinks`]; [`pipeline`] wires the stages for a run and [`output`] lays out its directory.
 
 pub mod body;
+pub mod cli;
 pub mod config;
 pub mod fixtures;
 pub mod integrate;

@@ -259,7 +259,7 @@ fn failed_members(pipeline: &Pipeline, result: &RunResult) -> Vec<FailedMember> 
         .cases
         .iter()
         .flat_map(|c| c.members.iter())
-        .filter(|m| m.stop_reason.is_failure())
+        .filter(|m| m.stop_reason.is_quarantined())
         .map(|m| FailedMember {
             case: pipeline.cases[m.case_index].name.clone(),
             member: m.member.index,
@@ -299,7 +299,7 @@ pub fn write_run(
                 failed_members: c
                     .members
                     .iter()
-                    .filter(|m| m.stop_reason.is_failure())
+                    .filter(|m| m.stop_reason.is_quarantined())
                     .count() as u32,
                 covered_probability: c.ensemble.covered_probability,
                 statistics: &c.statistics,
@@ -333,6 +333,7 @@ pub fn write_run(
     let mut text =
         serde_json::to_string_pretty(&manifest).map_err(|e| SinkError::format("manifest", e))?;
     text.push('\n');
+    check_pipeline_file(&dir.root, pipeline)?;
     write_atomic(&shard_manifest_path(&dir.root, dir.shard), text.as_bytes())?;
     let merged = write_merged_manifest(&dir.root, pipeline)?;
     let footer = format!(
@@ -361,6 +362,23 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         path: root.to_path_buf(),
         message: "reading drift samples needs the Parquet sink".into(),
     })
+}
+
+/// The directory must still be this pipeline's before a manifest declares the shard done: a
+/// `pipeline.toml` removed or replaced mid-run (a cleanup, another run with `--force`) stops it.
+pub fn check_pipeline_file(root: &Path, pipeline: &Pipeline) -> Result<(), OutputError> {
+    let p = root.join(PIPELINE_FILE);
+    match fs::read_to_string(&p) {
+        Ok(text) if text == pipeline.source_toml => Ok(()),
+        Ok(_) => Err(OutputError::Read {
+            path: p,
+            message: "was replaced by another pipeline during the run; not publishing this shard's manifest".into(),
+        }),
+        Err(e) => Err(OutputError::Read {
+            path: p,
+            message: format!("disappeared during the run ({e}); not publishing this shard's manifest"),
+        }),
+    }
 }
 
 fn hostname() -> String {

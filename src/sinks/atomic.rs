@@ -45,17 +45,25 @@ impl AtomicFile {
         &self.final_path
     }
 
-    /// Flush, sync and rename to the final name.
+    /// Flush, sync and rename to the final name. On any failure the temporary is removed and the
+    /// final name keeps what it held before.
     pub fn commit(mut self) -> Result<PathBuf, SinkError> {
         let w = self.writer.take().expect("writer present until commit");
-        let file = w
+        let published = w
             .into_inner()
-            .map_err(|e| SinkError::io(&self.tmp_path, e.into_error()))?;
-        file.sync_all()
-            .map_err(|e| SinkError::io(&self.tmp_path, e))?;
-        drop(file);
-        fs::rename(&self.tmp_path, &self.final_path)
-            .map_err(|e| SinkError::io(&self.final_path, e))?;
+            .map_err(|e| SinkError::io(&self.tmp_path, e.into_error()))
+            .and_then(|file| {
+                file.sync_all()
+                    .map_err(|e| SinkError::io(&self.tmp_path, e))
+            })
+            .and_then(|()| {
+                fs::rename(&self.tmp_path, &self.final_path)
+                    .map_err(|e| SinkError::io(&self.final_path, e))
+            });
+        if let Err(e) = published {
+            let _ = fs::remove_file(&self.tmp_path);
+            return Err(e);
+        }
         Ok(self.final_path.clone())
     }
 }

@@ -1,0 +1,216 @@
+//! The command-line schema (clap) and the checks of its flags, in the library so that tests and
+//! the fuzzer reach them; `main.rs` only dispatches. Every flag is checked while parsing: a bad
+//! value is a clap error (exit 2) before any file is read or written.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::pipeline::Shard;
+
+/// Exit code of bad input (a usage or configuration error), distinct from runtime failures.
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code of a runtime failure (an output error, a thread pool that cannot start).
+pub const EXIT_RUNTIME: u8 = 1;
+/// Largest `--threads`: far above any machine, low enough that a typo cannot exhaust the OS.
+pub const MAX_THREADS: usize = 4096;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "wavestrike",
+    version,
+    about = "Drift of a high-speed bomb striking a wavy sea: STRIKE35 6-DOF ensembles, drift PDFs, MCAP and Parquet"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run a pipeline (default: the embedded paper pipeline) and write every output.
+    Run(RunArgs),
+    /// Integrate one member and print its depth crossings as JSON.
+    Trajectory(TrajectoryArgs),
+    /// Recompute statistics, summary, report and figures from the drift samples in OUT.
+    Stats(StatsArgs),
+    /// Check a pipeline file and print the resolved configuration, without running it.
+    Validate(ValidateArgs),
+}
+
+/// A float flag: NaN and infinity are rejected like any non-number.
+pub fn finite_f64(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!(
+            "`{s}` is not finite (NaN and infinity are rejected)"
+        ))
+    }
+}
+
+/// `--threads`: 1 ..= [`MAX_THREADS`].
+pub fn thread_count(s: &str) -> Result<usize, String> {
+    let v: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number in [1, {MAX_THREADS}]"))?;
+    if (1..=MAX_THREADS).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is out of range: allowed [1, {MAX_THREADS}]"))
+    }
+}
+
+/// `--shard-count`: 1 ..= u32::MAX.
+pub fn positive_u32(s: &str) -> Result<u32, String> {
+    let v: u32 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number in [1, 4294967295]"))?;
+    if v >= 1 {
+        Ok(v)
+    } else {
+        Err("0 is out of range: allowed [1, 4294967295]".into())
+    }
+}
+
+/// `--shard-index`: 0 ..= u32::MAX (checked against the count after parsing).
+pub fn shard_index(s: &str) -> Result<u32, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number in [0, 4294967295]"))
+}
+
+#[derive(Args, Debug, Default)]
+pub struct RunArgs {
+    /// Pipeline TOML (default: the embedded pipelines/wave-effect-paper.toml).
+    pub pipeline: Option<PathBuf>,
+    /// Output directory (default: out/<pipeline name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_parser = thread_count)]
+    pub threads: Option<usize>,
+    /// This process's shard (0-based); falls back to SLURM_ARRAY_TASK_ID, JOB_COMPLETION_INDEX,
+    /// AWS_BATCH_JOB_ARRAY_INDEX or BATCH_TASK_INDEX.
+    #[arg(long, value_parser = shard_index)]
+    pub shard_index: Option<u32>,
+    /// Number of shards; falls back to SLURM_ARRAY_TASK_COUNT or BATCH_TASK_COUNT.
+    #[arg(long, value_parser = positive_u32)]
+    pub shard_count: Option<u32>,
+    /// Overwrite an output directory that holds a different pipeline's results.
+    #[arg(long)]
+    pub force: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct TrajectoryArgs {
+    /// Impact speed V (m/s).
+    #[arg(long, value_parser = finite_f64)]
+    pub impact_speed: f64,
+    /// Slope scale σ.
+    #[arg(long, value_parser = finite_f64)]
+    pub slope_sigma: f64,
+    /// Scaled slope s (tan μ = σ s).
+    #[arg(long, value_parser = finite_f64)]
+    pub slope: f64,
+    /// Azimuth of the slope's steepest ascent (deg).
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0)]
+    pub azimuth_deg: f64,
+    /// Depths (m), comma separated, strictly increasing (default: the config's or the paper's).
+    #[arg(long, value_delimiter = ',', value_parser = finite_f64)]
+    pub depths: Option<Vec<f64>>,
+    /// Integrator (default: the config's, dp54).
+    #[arg(long, value_parser = ["dp54", "rk4"])]
+    pub integrator: Option<String>,
+    /// Pipeline TOML whose body, model, integrator and stopping settings to use.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct StatsArgs {
+    /// Output directory of a run (one shard or all).
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    pub pipeline: PathBuf,
+}
+
+/// Scheduler variables holding this task's index, in the order they are consulted.
+pub const SHARD_INDEX_ENV: &[&str] = &[
+    "SLURM_ARRAY_TASK_ID",
+    "JOB_COMPLETION_INDEX",
+    "AWS_BATCH_JOB_ARRAY_INDEX",
+    "BATCH_TASK_INDEX",
+];
+/// Scheduler variables holding the number of tasks.
+pub const SHARD_COUNT_ENV: &[&str] = &["SLURM_ARRAY_TASK_COUNT", "BATCH_TASK_COUNT"];
+
+/// A shard request that does not make sense (bad input, exit 2).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ShardError(pub String);
+
+/// Index and count from the flags, else from the array-job environment of common schedulers
+/// (`env` looks a variable up; pass `|n| std::env::var(n).ok()`).
+pub fn resolve_shard(
+    index: Option<u32>,
+    count: Option<u32>,
+    env: impl Fn(&str) -> Option<String>,
+) -> Result<Shard, ShardError> {
+    let from_env = |names: &[&str]| -> Result<Option<(String, u32)>, ShardError> {
+        for n in names {
+            if let Some(v) = env(n) {
+                let parsed: u32 = v.trim().parse().map_err(|_| {
+                    ShardError(format!(
+                        "environment variable {n} = `{v}` is out of range: allowed a whole number in [0, 4294967295]"
+                    ))
+                })?;
+                return Ok(Some((format!("environment variable {n}"), parsed)));
+            }
+        }
+        Ok(None)
+    };
+    let index = match index {
+        Some(i) => Some(("--shard-index".to_string(), i)),
+        None => from_env(SHARD_INDEX_ENV)?,
+    };
+    let count = match count {
+        Some(c) => Some(("--shard-count".to_string(), c)),
+        None => from_env(SHARD_COUNT_ENV)?,
+    };
+    if let Some((src, 0)) = &count {
+        return Err(ShardError(format!(
+            "{src}: shard count = 0 is out of range: allowed a whole number >= 1"
+        )));
+    }
+    match (index, count) {
+        (None, None) => Ok(Shard::default()),
+        (Some((src, _)), None) => Err(ShardError(format!(
+            "a shard index was given ({src}) but no shard count: pass --shard-count N"
+        ))),
+        (None, Some((_, 1))) => Ok(Shard::default()),
+        (None, Some((src, _))) => Err(ShardError(format!(
+            "a shard count was given ({src}) but no shard index: pass --shard-index K"
+        ))),
+        (Some((isrc, i)), Some((_, c))) => {
+            if i >= c {
+                return Err(ShardError(format!(
+                    "{isrc}: shard index = {i} is out of range: allowed 0 <= index < shard count ({c})"
+                )));
+            }
+            Ok(Shard { index: i, count: c })
+        }
+    }
+}

@@ -108,7 +108,7 @@ impl OutputDir {
         if !existing.exists() {
             write_atomic(&existing, pipeline.source_toml.as_bytes())?;
         }
-        let already_complete = !force && shard_manifest_path(root, shard).exists();
+        let already_complete = !force && shard_manifest_path(root, shard).is_file();
         Ok(OutputDir {
             root: root.to_path_buf(),
             shard,

@@ -59,17 +59,17 @@ pub fn run(pipeline: &Pipeline, req: &TrajectoryRequest) -> Result<String, Reque
         value: value.to_string(),
         allowed,
     };
-    if !(req.impact_speed_mps > 0.0) {
+    if !req.impact_speed_mps.is_finite() || req.impact_speed_mps <= 0.0 {
         return Err(bad(
             "impact-speed",
             req.impact_speed_mps,
             "a finite number > 0 (m/s)",
         ));
     }
-    if !(req.slope_sigma > 0.0) {
+    if !req.slope_sigma.is_finite() || req.slope_sigma <= 0.0 {
         return Err(bad("slope-sigma", req.slope_sigma, "a finite number > 0"));
     }
-    if !(req.slope_scaled >= 0.0) {
+    if !req.slope_scaled.is_finite() || req.slope_scaled < 0.0 {
         return Err(bad("slope", req.slope_scaled, "a finite number >= 0"));
     }
     let depths = req
@@ -77,7 +77,7 @@ pub fn run(pipeline: &Pipeline, req: &TrajectoryRequest) -> Result<String, Reque
         .clone()
         .unwrap_or_else(|| pipeline.depths_m().to_vec());
     for (i, &d) in depths.iter().enumerate() {
-        if !(d > 0.0) || (i > 0 && d <= depths[i - 1]) {
+        if !d.is_finite() || d <= 0.0 || (i > 0 && d <= depths[i - 1]) {
             return Err(bad(
                 "depths",
                 d,
@@ -91,6 +91,9 @@ pub fn run(pipeline: &Pipeline, req: &TrajectoryRequest) -> Result<String, Reque
             value: "(none)".into(),
             allowed: "at least one depth",
         });
+    }
+    if !req.azimuth_deg.is_finite() {
+        return Err(bad("azimuth-deg", req.azimuth_deg, "a finite number (deg)"));
     }
     let f = &pipeline.file;
     let mut settings = f.integrator.clone();

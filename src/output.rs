@@ -113,7 +113,7 @@ impl OutputDir {
         if !existing.exists() {
             write_atomic(&existing, pipeline.source_toml.as_bytes())?;
         }
-        let already_complete = !force && shard_manifest_path(root, shard).exists();
+        let already_complete = !force && shard_manifest_path(root, shard).is_file();
         Ok(OutputDir {
             root: root.to_path_buf(),
             shard,
@@ -132,7 +132,7 @@ pub fn shard_manifest_path(root: &Path, shard: Shard) -> PathBuf {
         .join(format!("shard-{}.json", shard_label(shard)))
 }
 
-/// A member quarantined by a numerical failure.
+/// A quarantined member: it stopped before the deepest depth (numerical failure, time limit, speed stall).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FailedMember {
     pub case: String,
@@ -264,7 +264,7 @@ fn failed_members(pipeline: &Pipeline, result: &RunResult) -> Vec<FailedMember> 
         .cases
         .iter()
         .flat_map(|c| c.members.iter())
-        .filter(|m| m.stop_reason.is_failure())
+        .filter(|m| m.stop_reason.is_quarantined())
         .map(|m| FailedMember {
             case: pipeline.cases[m.case_index].name.clone(),
             member: m.member.index,
@@ -305,7 +305,7 @@ pub fn write_run(
                 failed_members: c
                     .members
                     .iter()
-                    .filter(|m| m.stop_reason.is_failure())
+                    .filter(|m| m.stop_reason.is_quarantined())
                     .count() as u32,
                 covered_probability: c.ensemble.covered_probability,
                 statistics: &c.statistics,
@@ -378,6 +378,7 @@ pub fn write_run(
     let mut text =
         serde_json::to_string_pretty(&manifest).map_err(|e| SinkError::format("manifest", e))?;
     text.push('\n');
+    check_pipeline_file(&dir.root, pipeline)?;
     write_atomic(&shard_manifest_path(&dir.root, dir.shard), text.as_bytes())?;
     let merged = write_merged_manifest(&dir.root, pipeline)?;
     let footer = format!(
@@ -537,7 +538,7 @@ fn drift_from_disk(
         let reason: StopReason =
             serde_json::from_value(serde_json::Value::String(s.stop_reason.clone()))
                 .map_err(|_| bad(format!("unknown stop_reason `{}`", s.stop_reason)))?;
-        failed[ci][m] |= reason.is_failure();
+        failed[ci][m] |= reason.is_quarantined();
     }
 
     // Rows missing: name the shards that own them and have not written their file.
@@ -600,6 +601,23 @@ fn drift_from_disk(
             }
         })
         .collect())
+}
+
+/// The directory must still be this pipeline's before a manifest declares the shard done: a
+/// `pipeline.toml` removed or replaced mid-run (a cleanup, another run with `--force`) stops it.
+pub fn check_pipeline_file(root: &Path, pipeline: &Pipeline) -> Result<(), OutputError> {
+    let p = root.join(PIPELINE_FILE);
+    match fs::read_to_string(&p) {
+        Ok(text) if text == pipeline.source_toml => Ok(()),
+        Ok(_) => Err(OutputError::Read {
+            path: p,
+            message: "was replaced by another pipeline during the run; not publishing this shard's manifest".into(),
+        }),
+        Err(e) => Err(OutputError::Read {
+            path: p,
+            message: format!("disappeared during the run ({e}); not publishing this shard's manifest"),
+        }),
+    }
 }
 
 fn hostname() -> String {

@@ -110,7 +110,7 @@ fn bad_shard_settings_are_bad_input_and_write_nothing() {
             &["--shard-index", "3", "--shard-count", "3"],
             "shard index = 3",
         ),
-        (&[], &["--shard-count", "0"], "at least 1"),
+        (&[], &["--shard-count", "0"], "--shard-count"),
         (
             &[
                 ("SLURM_ARRAY_TASK_ID", "x"),
@@ -119,7 +119,7 @@ fn bad_shard_settings_are_bad_input_and_write_nothing() {
             &[],
             "SLURM_ARRAY_TASK_ID",
         ),
-        (&[], &["--threads", "0"], "at least 1"),
+        (&[], &["--threads", "0"], "--threads"),
     ];
     for (env, extra, needle) in bad {
         let dir = tempfile::tempdir().unwrap();

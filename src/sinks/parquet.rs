@@ -365,7 +365,7 @@ pub fn members_columns() -> Vec<ColumnSpec> {
         Bool,
         false,
         "",
-        "numerical failure: the member is quarantined",
+        "quarantined: stopped before the deepest depth (numerical failure, time limit or speed stall; see `stop_reason`)",
     ));
     v.push(col(
         "depths_reached",
@@ -418,7 +418,7 @@ pub fn stats_columns() -> Vec<ColumnSpec> {
             Int32,
             false,
             "",
-            "members quarantined by a numerical failure",
+            "members quarantined (stopped before the deepest depth)",
         ),
         col(
             "covered_probability",
@@ -870,7 +870,10 @@ fn write_members(
             &stops,
             chunk.iter().map(|m| stop_key(m.stop_reason)),
         )?;
-        cols.bool("failed", chunk.iter().map(|m| m.stop_reason.is_failure()));
+        cols.bool(
+            "failed",
+            chunk.iter().map(|m| m.stop_reason.is_quarantined()),
+        );
         cols.i32(
             "depths_reached",
             chunk

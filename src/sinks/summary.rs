@@ -46,7 +46,7 @@ pub struct CaseSummary {
     /// `quadrature` or `monte-carlo`.
     pub sampling: String,
     pub members: u32,
-    /// Members quarantined by a numerical failure.
+    /// Members quarantined: stopped before the deepest depth (see the manifest for reasons).
     pub failed_members: u32,
     /// Quadrature: F(s_max), the slope probability the grid covers (A15).
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -311,6 +311,13 @@ pub fn write_run(
         table = summary.table();
     }
 
+    if pipeline.file.outputs.mcap.enabled {
+        let written = clock.time(crate::sinks::mcap::SINK_NAME, || {
+            Ok(crate::sinks::mcap::write_run(&dir.root, pipeline, &result)?)
+        })?;
+        files.extend(written.into_iter().map(|f| f.file));
+    }
+
     let manifest = ShardManifest {
         pipeline: pipeline.name().to_string(),
         pipeline_sha256: pipeline.hash(),

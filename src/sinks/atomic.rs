@@ -5,7 +5,7 @@
 //! never a truncated file under the final name, and never touches what was there before.
 
 use std::fs::{self, File};
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::SinkError;
@@ -48,15 +48,22 @@ impl AtomicFile {
     /// Flush, sync and rename to the final name.
     pub fn commit(mut self) -> Result<PathBuf, SinkError> {
         let w = self.writer.take().expect("writer present until commit");
-        let file = w
+        let result = w
             .into_inner()
-            .map_err(|e| SinkError::io(&self.tmp_path, e.into_error()))?;
-        file.sync_all()
-            .map_err(|e| SinkError::io(&self.tmp_path, e))?;
-        drop(file);
-        fs::rename(&self.tmp_path, &self.final_path)
-            .map_err(|e| SinkError::io(&self.final_path, e))?;
-        Ok(self.final_path.clone())
+            .map_err(|e| SinkError::io(&self.tmp_path, e.into_error()))
+            .and_then(|file| {
+                file.sync_all()
+                    .map_err(|e| SinkError::io(&self.tmp_path, e))
+            })
+            .and_then(|()| {
+                fs::rename(&self.tmp_path, &self.final_path)
+                    .map_err(|e| SinkError::io(&self.final_path, e))
+            });
+        if result.is_err() {
+            // A failed publish leaves neither the final name nor the temporary behind.
+            let _ = fs::remove_file(&self.tmp_path);
+        }
+        result.map(|()| self.final_path.clone())
     }
 }
 
@@ -72,6 +79,16 @@ impl Write for AtomicFile {
             .as_mut()
             .expect("writer present until commit")
             .flush()
+    }
+}
+
+/// Seeking (flushes the buffer first): the MCAP writer seeks back to fill in chunk lengths.
+impl Seek for AtomicFile {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        self.writer
+            .as_mut()
+            .expect("writer present until commit")
+            .seek(pos)
     }
 }
 

@@ -210,3 +210,40 @@ fn member_selection_and_decimation_are_honoured() {
         }
     }
 }
+
+/// The Foxglove layout plots fields that exist, from a topic the files have, and follows a frame
+/// the files publish.
+#[test]
+fn foxglove_layout_refers_to_real_topics_fields_and_frames() {
+    let layout: Value = serde_json::from_str(
+        &std::fs::read_to_string(common::root().join("data/foxglove-layout.json")).unwrap(),
+    )
+    .expect("layout is JSON");
+    let proto =
+        std::fs::read_to_string(common::root().join("schemas/wavestrike/v1/body_state.proto"))
+            .unwrap();
+    let panels = layout["configById"].as_object().unwrap();
+    let three_d = panels
+        .iter()
+        .find(|(k, _)| k.starts_with("3D!"))
+        .expect("a 3D panel")
+        .1;
+    assert_eq!(three_d["followTf"], "member_0");
+    let mut plotted = Vec::new();
+    for (id, cfg) in panels.iter().filter(|(k, _)| k.starts_with("Plot!")) {
+        for p in cfg["paths"].as_array().unwrap() {
+            let path = p["value"].as_str().unwrap();
+            let rest = path
+                .strip_prefix("/body_state{member==$member}.")
+                .unwrap_or_else(|| panic!("{id}: {path} is not a /body_state path"));
+            assert!(
+                proto.contains(&format!(" {rest} = ")),
+                "{id}: field {rest} not in BodyState"
+            );
+            plotted.push(rest.to_string());
+        }
+    }
+    plotted.sort();
+    assert_eq!(plotted, ["attack_angle_deg", "depth_m", "speed_mps"]);
+    assert_eq!(layout["globalVariables"]["member"], 0);
+}

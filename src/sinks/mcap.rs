@@ -54,7 +54,10 @@ pub const SIM_EPOCH_UNIX_NS: u64 = SIM_EPOCH_UNIX_S as u64 * NS_PER_S;
 pub const WORLD_FRAME: &str = "world";
 /// About this many `/scene` updates per member (the wake line grows at this rate; the body
 /// itself follows `/tf` at full rate).
-pub const WAKE_UPDATES: usize = 64;
+pub const WAKE_UPDATES: usize = 32;
+
+/// zstd level of the chunks (see [`write_case`]).
+pub const ZSTD_LEVEL: u32 = 1;
 
 const NS_PER_S: u64 = 1_000_000_000;
 const PROTOBUF: &str = "protobuf";
@@ -223,6 +226,8 @@ struct Track<'a> {
     items: Vec<Item>,
     next: usize,
     wake_every: usize,
+    /// `member_<k>`.
+    frame_id: String,
     tf: fg::FrameTransform,
     state: proto::BodyState,
 }
@@ -236,7 +241,7 @@ fn finite_prefix(samples: &[(f64, State)]) -> &[(f64, State)] {
 }
 
 impl<'a> Track<'a> {
-    fn new(case_name: &str, case_index: usize, member: &'a MemberResult) -> Track<'a> {
+    fn new(member: &'a MemberResult) -> Track<'a> {
         let samples = member
             .trajectory
             .as_deref()
@@ -303,12 +308,10 @@ impl<'a> Track<'a> {
                 rotation: None,
             },
             state: proto::BodyState {
-                case_name: case_name.to_string(),
-                case_index: case_index as u32,
                 member: member.member.index,
-                frame_id,
                 ..Default::default()
             },
+            frame_id,
         }
     }
 
@@ -363,7 +366,7 @@ fn entity(ns: u64, frame_id: &str, id: String, frame_locked: bool) -> fg::SceneE
 /// The scene of one member at sample `i`: body, wake so far, its sea surface, the depth planes.
 fn scene_update(geo: &SceneGeometry, track: &Track, i: usize, ns: u64) -> fg::SceneUpdate {
     let k = track.member.member.index;
-    let frame = &track.state.frame_id;
+    let frame = &track.frame_id;
     // The body: a cylinder (tail 80 %) and a nose cone (20 %) along body x, to scale, centred on
     // the centre of volume, which lies cm_cv_offset_m behind the centre of mass (frame origin).
     let along_x = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
@@ -481,6 +484,7 @@ fn scene_update(geo: &SceneGeometry, track: &Track, i: usize, ns: u64) -> fg::Sc
 }
 
 /// Fill the member's body-state template for sample `(t, y)`; diagnostics computed once here.
+/// Derived quantities are narrowed to f32 on purpose (see body_state.proto).
 fn fill_state(s: &mut proto::BodyState, dynamics: &Dynamics, t: f64, y: &State, ns: u64) {
     let q = orientation(y);
     let d = dynamics.diagnostics(y);
@@ -493,41 +497,41 @@ fn fill_state(s: &mut proto::BodyState, dynamics: &Dynamics, t: f64, y: &State, 
     s.vx_mps = y[3];
     s.vy_mps = y[4];
     s.vz_mps = y[5];
-    s.speed_mps = (y[3] * y[3] + y[4] * y[4] + y[5] * y[5]).sqrt();
-    s.speed_through_water_mps = d.speed_through_water_mps;
-    s.depth_m = -y[2];
-    s.r_m = y[0].hypot(y[1]);
     s.qw = q.w;
     s.qx = q.i;
     s.qy = q.j;
     s.qz = q.k;
-    s.pitch_down_deg = pitch.to_degrees();
-    s.yaw_deg = yaw.to_degrees();
-    s.roll_deg = roll.to_degrees();
     s.wx_radps = y[10];
     s.wy_radps = y[11];
     s.wz_radps = y[12];
-    s.attack_angle_deg = d.attack_angle_rad.to_degrees();
-    s.reynolds = d.reynolds;
-    s.omega_param = d.omega_param;
-    s.cd = d.coefficients.cd;
-    s.cl = d.coefficients.cl;
-    s.cm = d.coefficients.cm;
-    s.drag_x_n = d.drag_n.x;
-    s.drag_y_n = d.drag_n.y;
-    s.drag_z_n = d.drag_n.z;
-    s.drag_magnitude_n = d.drag_n.norm();
-    s.lift_x_n = d.lift_n.x;
-    s.lift_y_n = d.lift_n.y;
-    s.lift_z_n = d.lift_n.z;
-    s.lift_magnitude_n = d.lift_n.norm();
-    s.weight_buoyancy_z_n = d.weight_buoyancy_n.z;
-    s.hydro_torque_x_nm = d.hydro_torque_nm.x;
-    s.hydro_torque_y_nm = d.hydro_torque_nm.y;
-    s.hydro_torque_z_nm = d.hydro_torque_nm.z;
-    s.buoyancy_torque_x_nm = d.buoyancy_torque_nm.x;
-    s.buoyancy_torque_y_nm = d.buoyancy_torque_nm.y;
-    s.buoyancy_torque_z_nm = d.buoyancy_torque_nm.z;
+    s.depth_m = -y[2] as f32;
+    s.r_m = y[0].hypot(y[1]) as f32;
+    s.speed_mps = (y[3] * y[3] + y[4] * y[4] + y[5] * y[5]).sqrt() as f32;
+    s.speed_through_water_mps = d.speed_through_water_mps as f32;
+    s.pitch_down_deg = pitch.to_degrees() as f32;
+    s.yaw_deg = yaw.to_degrees() as f32;
+    s.roll_deg = roll.to_degrees() as f32;
+    s.attack_angle_deg = d.attack_angle_rad.to_degrees() as f32;
+    s.reynolds = d.reynolds as f32;
+    s.omega_param = d.omega_param as f32;
+    s.cd = d.coefficients.cd as f32;
+    s.cl = d.coefficients.cl as f32;
+    s.cm = d.coefficients.cm as f32;
+    s.drag_x_n = d.drag_n.x as f32;
+    s.drag_y_n = d.drag_n.y as f32;
+    s.drag_z_n = d.drag_n.z as f32;
+    s.drag_magnitude_n = d.drag_n.norm() as f32;
+    s.lift_x_n = d.lift_n.x as f32;
+    s.lift_y_n = d.lift_n.y as f32;
+    s.lift_z_n = d.lift_n.z as f32;
+    s.lift_magnitude_n = d.lift_n.norm() as f32;
+    s.weight_buoyancy_z_n = d.weight_buoyancy_n.z as f32;
+    s.hydro_torque_x_nm = d.hydro_torque_nm.x as f32;
+    s.hydro_torque_y_nm = d.hydro_torque_nm.y as f32;
+    s.hydro_torque_z_nm = d.hydro_torque_nm.z as f32;
+    s.buoyancy_torque_x_nm = d.buoyancy_torque_nm.x as f32;
+    s.buoyancy_torque_y_nm = d.buoyancy_torque_nm.y as f32;
+    s.buoyancy_torque_z_nm = d.buoyancy_torque_nm.z as f32;
 }
 
 /// Top-level fields of a serializable config piece as strings (JSON for non-strings).
@@ -623,7 +627,7 @@ fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
                     frame_id: if t.samples.is_empty() {
                         String::new()
                     } else {
-                        t.state.frame_id.clone()
+                        t.frame_id.clone()
                     },
                     slope_scaled: m.member.slope_scaled,
                     slope: m.member.slope,
@@ -747,14 +751,17 @@ pub fn write_case<W: Write + Seek>(
 ) -> Result<(W, u64), SinkError> {
     let pl = input.pipeline;
     let cfg = &pl.file.outputs.mcap;
-    let compression = match cfg.compression {
-        McapCompression::Zstd => Some(Compression::Zstd),
-        McapCompression::Lz4 => Some(Compression::Lz4),
-        McapCompression::None => None,
+    // zstd level 1: trajectory doubles gain little from higher levels, which cost several
+    // times the integration itself at full rate; lz4 keeps its default level.
+    let (compression, level) = match cfg.compression {
+        McapCompression::Zstd => (Some(Compression::Zstd), ZSTD_LEVEL),
+        McapCompression::Lz4 => (Some(Compression::Lz4), 0),
+        McapCompression::None => (None, 0),
     };
     let err = |e| mcap_err(path, e);
     let writer = WriteOptions::new()
         .compression(compression)
+        .compression_level(level)
         .compression_threads(0)
         .chunk_size(Some(cfg.chunk_size_bytes))
         .emit_statistics(true)
@@ -772,12 +779,7 @@ pub fn write_case<W: Write + Seek>(
     };
 
     let case_name = input.case.case.name.as_str();
-    let mut tracks: Vec<Track> = input
-        .case
-        .members
-        .iter()
-        .map(|m| Track::new(case_name, input.case_index, m))
-        .collect();
+    let mut tracks: Vec<Track> = input.case.members.iter().map(Track::new).collect();
 
     // Metadata and the attachment first: written later they would close the open chunk.
     for m in metadata_records(input, &tracks) {
@@ -903,7 +905,7 @@ pub fn write_case<W: Write + Seek>(
                     case_name: case_name.to_string(),
                     case_index: input.case_index as u32,
                     member: m.index,
-                    frame_id: track.state.frame_id.clone(),
+                    frame_id: track.frame_id.clone(),
                     depth_m: depths[d],
                     depth_index: d as u32,
                     t_s: s.t_s,

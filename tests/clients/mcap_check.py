@@ -27,6 +27,8 @@ EXPECTED_TOPICS = {
     "/crossings": "wavestrike.v1.DepthCrossing",
 }
 QUAT_TOL = 1e-9
+# Simulated t = 0 (2000-01-01T00:00:00Z), the epoch of src/sinks/mcap.rs.
+EPOCH_NS = 946_684_800 * 1_000_000_000
 
 
 def fail(msg):
@@ -154,10 +156,15 @@ def check_file(path, out_dir, summary_json):
                 transforms[decoded.child_frame_id].append((lt, decoded.parent_frame_id))
             elif topic == "/body_state":
                 check_unit((decoded.qw, decoded.qx, decoded.qy, decoded.qz), f"{path}: /body_state")
-                uses.append((lt, decoded.frame_id, "/body_state"))
+                # The body state's frame is member_<member> (see body_state.proto).
+                uses.append((lt, f"member_{decoded.member}", "/body_state"))
                 states_per_member[decoded.member] += 1
-                if abs(decoded.depth_m + decoded.z_m) > 0 or abs(decoded.r_m - math.hypot(decoded.x_m, decoded.y_m)) > 1e-12:
-                    fail(f"{path}: /body_state depth or r inconsistent with position")
+                # Derived fields are float32: they agree with the double state to float precision.
+                depth, r = -decoded.z_m, math.hypot(decoded.x_m, decoded.y_m)
+                if abs(decoded.depth_m - depth) > 1e-6 * max(1.0, abs(depth)) or abs(decoded.r_m - r) > 1e-6 * max(1.0, r):
+                    fail(f"{path}: /body_state depth_m or r_m inconsistent with the position")
+                if abs(round(decoded.t_s * 1e9) + EPOCH_NS - lt) > 1:
+                    fail(f"{path}: /body_state t_s {decoded.t_s} does not map onto its log time {lt}")
             elif topic == "/crossings":
                 check_unit((decoded.qw, decoded.qx, decoded.qy, decoded.qz), f"{path}: /crossings")
                 uses.append((lt, decoded.frame_id, "/crossings"))

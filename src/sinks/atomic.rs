@@ -5,7 +5,7 @@
 //! never a truncated file under the final name, and never touches what was there before.
 
 use std::fs::{self, File};
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::SinkError;
@@ -80,6 +80,16 @@ impl Write for AtomicFile {
             .as_mut()
             .expect("writer present until commit")
             .flush()
+    }
+}
+
+/// Seeking (flushes the buffer first): the MCAP writer seeks back to fill in chunk lengths.
+impl Seek for AtomicFile {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        self.writer
+            .as_mut()
+            .expect("writer present until commit")
+            .seek(pos)
     }
 }
 

@@ -2,7 +2,9 @@
 //! pipeline file) and writes through [`atomic`], so a failure leaves no half-written file.
 
 pub mod atomic;
+pub mod mcap;
 pub mod parquet;
+pub mod proto;
 pub mod summary;
 
 use std::path::{Path, PathBuf};

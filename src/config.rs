@@ -12,6 +12,7 @@ use crate::body::BodySpec;
 use crate::integrate::{IntegratorSettings, Method, StopSettings};
 use crate::model::ModelSwitches;
 use crate::stats::StatsOptions;
+use crate::sweep::{self, SweepConfig};
 
 /// The pipeline embedded in the binary: the paper's four cases.
 pub const DEFAULT_PIPELINE_TOML: &str = include_str!("../pipelines/wave-effect-paper.toml");
@@ -210,7 +211,9 @@ pub struct PipelineFile {
     /// Seed of every random stream (Monte Carlo slopes, bootstrap).
     #[serde(default)]
     pub seed: u64,
-    /// Requested depths H (m), strictly increasing.
+    /// Requested depths H (m), strictly increasing. A sweep may give them as
+    /// `[sweep] depths_m` instead; after validation this holds the depths of the run.
+    #[serde(default)]
     pub depths_m: Vec<f64>,
     #[serde(default)]
     pub body: BodyConfig,
@@ -224,9 +227,14 @@ pub struct PipelineFile {
     pub ensemble: EnsembleConfig,
     #[serde(default)]
     pub statistics: StatsOptions,
+    /// The cases as written (empty for a sweep, whose cases are in [`Pipeline::cases`]).
+    #[serde(default)]
     pub cases: Vec<CaseConfig>,
     #[serde(default)]
     pub outputs: OutputsConfig,
+    /// Grids expanded into the cases (see [`crate::sweep`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<SweepConfig>,
 }
 
 /// How a case's members are sampled.
@@ -249,6 +257,12 @@ pub struct Case {
     pub sampling: Sampling,
     pub azimuth_rad: f64,
     pub random_azimuth: bool,
+    /// Sweep coordinates (field, value) in expansion order; empty for a `[[cases]]` entry.
+    #[serde(
+        serialize_with = "sweep::serialize_grid",
+        skip_serializing_if = "Vec::is_empty"
+    )]
+    pub grid: Vec<(String, f64)>,
 }
 
 impl Case {
@@ -296,7 +310,7 @@ pub enum ConfigError {
     },
 }
 
-struct Checker<'a> {
+pub(crate) struct Checker<'a> {
     file: &'a str,
 }
 
@@ -371,7 +385,7 @@ impl Pipeline {
 
     /// Validate an already-parsed pipeline.
     pub fn from_file(
-        file: PipelineFile,
+        mut file: PipelineFile,
         source_toml: String,
         source_name: &str,
     ) -> Result<Pipeline, ConfigError> {
@@ -383,6 +397,46 @@ impl Pipeline {
                 .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
         {
             return Err(c.invalid("name", "must be non-empty ASCII letters, digits, '-', '_' or '.' (it names the output directory)"));
+        }
+        // A sweep supplies the cases (and maybe the depths) in place of `[[cases]]`.
+        let expanded = match &file.sweep {
+            None => None,
+            Some(sw) => {
+                if !file.cases.is_empty() {
+                    return Err(c.invalid(
+                        "cases",
+                        "a pipeline with [sweep] takes its cases from the sweep: remove [[cases]] (put shared fields in [sweep.base])",
+                    ));
+                }
+                if let Some(g) = &sw.depths_m {
+                    if !file.depths_m.is_empty() {
+                        return Err(c.invalid(
+                            "sweep.depths_m",
+                            "depths are given twice: keep either the top-level depths_m or sweep.depths_m",
+                        ));
+                    }
+                    file.depths_m = sweep::sweep_depths(g, source_name)?;
+                }
+                Some(sweep::expand(sw, source_name)?)
+            }
+        };
+        if file.sweep.is_some() {
+            // MCAP is off for sweeps unless members are selected explicitly.
+            let given = |key: &str| {
+                toml::from_str::<toml::Table>(&source_toml)
+                    .ok()
+                    .and_then(|t| t.get("outputs")?.get("mcap")?.get(key).map(|_| ()))
+                    .is_some()
+            };
+            if !given("members") {
+                if file.outputs.mcap.enabled && given("enabled") {
+                    return Err(c.invalid(
+                        "outputs.mcap.members",
+                        "a sweep writes MCAP only for selected members: give `members` (a list of member indices or \"all\") or drop `enabled = true`",
+                    ));
+                }
+                file.outputs.mcap.enabled = false;
+            }
         }
         // Depths.
         c.count(
@@ -435,10 +489,22 @@ impl Pipeline {
             1 << 30,
         )?;
 
-        c.count("cases (length)", file.cases.len() as u64, 1, 10_000)?;
-        let mut cases = Vec::with_capacity(file.cases.len());
-        for (i, cc) in file.cases.iter().enumerate() {
-            let k = |f: &str| format!("cases[{i}].{f}");
+        let sources: Vec<(CaseConfig, Vec<(String, f64)>)> = match expanded {
+            Some(e) => e.into_iter().map(|x| (x.config, x.grid)).collect(),
+            None => {
+                c.count("cases (length)", file.cases.len() as u64, 1, 10_000)?;
+                file.cases
+                    .iter()
+                    .map(|cc| (cc.clone(), Vec::new()))
+                    .collect()
+            }
+        };
+        let mut cases: Vec<Case> = Vec::with_capacity(sources.len());
+        for (i, (cc, grid)) in sources.into_iter().enumerate() {
+            let k = |f: &str| match &file.sweep {
+                Some(sw) => sw.key_of(f),
+                None => format!("cases[{i}].{f}"),
+            };
             if cc.name.trim().is_empty()
                 || !cc
                     .name
@@ -447,7 +513,7 @@ impl Pipeline {
             {
                 return Err(c.invalid(&k("name"), "must be non-empty ASCII letters, digits, '-', '_' or '.' (it names output files)"));
             }
-            if file.cases[..i].iter().any(|o| o.name == cc.name) {
+            if cases.iter().any(|o| o.name == cc.name) {
                 return Err(c.invalid(&k("name"), format!("duplicate case name `{}`", cc.name)));
             }
             c.positive(&k("impact_speed_mps"), cc.impact_speed_mps)?;
@@ -498,6 +564,7 @@ impl Pipeline {
                 sampling,
                 azimuth_rad: file.ensemble.azimuth_deg.to_radians(),
                 random_azimuth: file.ensemble.random_azimuth,
+                grid,
             });
         }
         if let MemberSelection::List(v) = &mc.members {
@@ -532,6 +599,15 @@ impl Pipeline {
     }
     pub fn depths_m(&self) -> &[f64] {
         &self.file.depths_m
+    }
+    /// `[sweep] required_probability` (the default when the pipeline has no sweep).
+    pub fn required_probability(&self) -> f64 {
+        self.file
+            .sweep
+            .as_ref()
+            .map_or(sweep::DEFAULT_REQUIRED_PROBABILITY, |s| {
+                s.required_probability
+            })
     }
 }
 

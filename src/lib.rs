@@ -15,4 +15,5 @@ pub mod sinks;
 pub mod slicing;
 pub mod slope;
 pub mod stats;
+pub mod sweep;
 pub mod trajectory_cli;

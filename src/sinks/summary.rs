@@ -43,6 +43,14 @@ pub struct CaseSummary {
     pub impact_speed_mps: f64,
     pub peakedness_n: f64,
     pub slope_sigma: f64,
+    /// Sweep coordinates (field → value, in expansion order); absent for `[[cases]]` entries.
+    #[serde(
+        default,
+        serialize_with = "crate::sweep::serialize_grid",
+        deserialize_with = "crate::sweep::deserialize_grid",
+        skip_serializing_if = "Vec::is_empty"
+    )]
+    pub grid: Vec<(String, f64)>,
     /// `quadrature` or `monte-carlo`.
     pub sampling: String,
     pub members: u32,
@@ -92,6 +100,7 @@ impl Summary {
                         impact_speed_mps: case.impact_speed_mps,
                         peakedness_n: case.peakedness_n,
                         slope_sigma: case.slope_sigma,
+                        grid: case.grid.clone(),
                         sampling: match case.sampling {
                             Sampling::Quadrature { .. } => "quadrature".into(),
                             Sampling::MonteCarlo { .. } => "monte-carlo".into(),

@@ -9,6 +9,7 @@
 //!   summary.json, report.md, figures/   whole-run products (single process, or `wavestrike stats`)
 //!   drift/shard=K-of-N/part-0.parquet, members/shard=K-of-N/…, stats/shard=all/…
 //!   mcap/<case>.shard-K-of-N.mcap
+//!   clearance/shard=all/part-0.parquet, figures/clearance-*.{png,svg}   sweeps only (whole run)
 //! ```
 //! Every file is written under a temporary name and renamed when complete, so a killed run leaves
 //! no incomplete file under a final name, and a shard's files are named by the shard alone so
@@ -43,6 +44,7 @@ pub const OWNED_ENTRIES: &[&str] = &[
     "members",
     "stats",
     "mcap",
+    "clearance",
 ];
 
 /// Errors preparing or writing the output directory.
@@ -236,7 +238,7 @@ pub struct RunReport {
 }
 
 /// Times one sink and records it.
-struct SinkClock<'a> {
+pub struct SinkClock<'a> {
     timings: &'a mut Vec<(String, f64)>,
 }
 
@@ -309,6 +311,10 @@ pub fn write_run(
         clock.time("summary", || Ok(summary.write(&dir.path(SUMMARY_FILE))?))?;
         files.push(SUMMARY_FILE.to_string());
         table = summary.table();
+        if pipeline.file.sweep.is_some() {
+            let stats: Vec<&[_]> = result.cases.iter().map(|c| &c.statistics[..]).collect();
+            files.extend(clearance_outputs(dir, pipeline, &stats, &mut clock)?);
+        }
     }
 
     let manifest = ShardManifest {
@@ -347,6 +353,29 @@ pub fn write_run(
         dir.root.display()
     );
     Ok(RunReport { table, footer })
+}
+
+/// The `clearance` dataset and, when figures are on, its figures (sweeps, whole run).
+pub fn clearance_outputs(
+    dir: &OutputDir,
+    pipeline: &Pipeline,
+    statistics: &[&[crate::stats::DriftStatistics]],
+    clock: &mut SinkClock,
+) -> Result<Vec<String>, OutputError> {
+    use crate::sinks::{clearance, clearance_figures};
+    let rows = clearance::build_rows(pipeline, statistics);
+    clock.time("clearance", || {
+        Ok(clearance::write(&dir.root, pipeline, &rows)?)
+    })?;
+    let mut files = vec![clearance::PART_PATH.to_string()];
+    if pipeline.file.outputs.figures {
+        files.extend(clock.time("clearance_figures", || {
+            Ok(clearance_figures::write_figures(
+                &dir.root, pipeline, &rows,
+            )?)
+        })?);
+    }
+    Ok(files)
 }
 
 /// Recompute the whole-run products of `root` from the drift samples on disk.

@@ -2,6 +2,8 @@
 //! pipeline file) and writes through [`atomic`], so a failure leaves no half-written file.
 
 pub mod atomic;
+pub mod clearance;
+pub mod clearance_figures;
 pub mod summary;
 
 use std::path::{Path, PathBuf};

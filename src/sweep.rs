@@ -322,7 +322,9 @@ fn check_case_value(field: &str, key: String, v: f64, file: &str) -> Result<(), 
         }
     };
     match field {
-        "peakedness_n" if v.is_nan() || v <= 1.0 => Err(err_range(file, key, v, "a finite number > 1")),
+        "peakedness_n" if v.is_nan() || v <= 1.0 => {
+            Err(err_range(file, key, v, "a finite number > 1"))
+        }
         "impact_speed_mps" | "slope_sigma" | "s_max" if v.is_nan() || v <= 0.0 => {
             Err(err_range(file, key, v, "a finite number > 0"))
         }

@@ -9,6 +9,7 @@
 //!   summary.json, report.md, figures/   whole-run products (single process, or `wavestrike stats`)
 //!   drift/shard=K-of-N/part-0.parquet, members/shard=K-of-N/…, stats/shard=all/…
 //!   mcap/<case>.shard-K-of-N.mcap
+//!   clearance/shard=all/part-0.parquet, figures/clearance-*.{png,svg}   sweeps only (whole run)
 //! ```
 //! Every file is written under a temporary name and renamed when complete, so a killed run leaves
 //! no incomplete file under a final name, and a shard's files are named by the shard alone so
@@ -45,6 +46,7 @@ pub const OWNED_ENTRIES: &[&str] = &[
     "members",
     "stats",
     "mcap",
+    "clearance",
 ];
 
 /// Errors preparing or writing the output directory.
@@ -241,7 +243,7 @@ pub struct RunReport {
 }
 
 /// Times one sink and records it.
-struct SinkClock<'a> {
+pub struct SinkClock<'a> {
     timings: &'a mut Vec<(String, f64)>,
 }
 
@@ -344,6 +346,10 @@ pub fn write_run(
                 })?);
             }
         }
+        if pipeline.file.sweep.is_some() {
+            let stats: Vec<&[_]> = result.cases.iter().map(|c| &c.statistics[..]).collect();
+            files.extend(clearance_outputs(dir, pipeline, &stats, &mut clock)?);
+        }
         whole_summary = Some(summary);
     }
     if pipeline.file.outputs.parquet {
@@ -402,6 +408,29 @@ pub fn write_run(
     Ok(RunReport { table, footer })
 }
 
+/// The `clearance` dataset and, when figures are on, its figures (sweeps, whole run).
+pub fn clearance_outputs(
+    dir: &OutputDir,
+    pipeline: &Pipeline,
+    statistics: &[&[crate::stats::DriftStatistics]],
+    clock: &mut SinkClock,
+) -> Result<Vec<String>, OutputError> {
+    use crate::sinks::{clearance, clearance_figures};
+    let rows = clearance::build_rows(pipeline, statistics);
+    clock.time("clearance", || {
+        Ok(clearance::write(&dir.root, pipeline, &rows)?)
+    })?;
+    let mut files = vec![clearance::PART_PATH.to_string()];
+    if pipeline.file.outputs.figures {
+        files.extend(clock.time("clearance_figures", || {
+            Ok(clearance_figures::write_figures(
+                &dir.root, pipeline, &rows,
+            )?)
+        })?);
+    }
+    Ok(files)
+}
+
 /// Recompute the whole-run products of `root` from the drift samples on disk: `summary.json`,
 /// `stats/` and the merged manifest, exactly as a single-process run writes them.
 ///
@@ -443,6 +472,19 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         .map(|(ci, c)| c.drift.view(ci, &c.ensemble))
         .collect();
     report::write_all(root, &pipeline, &summary, &drifts)?;
+    if pipeline.file.sweep.is_some() {
+        let stats: Vec<&[_]> = cases.iter().map(|c| &c.statistics[..]).collect();
+        let dir = OutputDir {
+            root: root.to_path_buf(),
+            shard: Shard::default(),
+            already_complete: false,
+        };
+        let mut timings = Vec::new();
+        let mut clock = SinkClock {
+            timings: &mut timings,
+        };
+        clearance_outputs(&dir, &pipeline, &stats, &mut clock)?;
+    }
     let merged = write_merged_manifest(root, &pipeline)?;
     let footer = format!(
         "wavestrike stats: {} drift rows from {} shard file(s) of `{}` ({} of {} shard manifests complete); wrote {SUMMARY_FILE}, {}/, the report and figures in {}",

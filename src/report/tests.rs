@@ -21,6 +21,7 @@ fn case(name: &str, v: f64, n: f64, sigma: f64, rows: &[Row]) -> CaseSummary {
         members: 101,
         failed_members: 0,
         covered_probability: Some(0.96),
+        grid: Vec::new(),
         depths: rows
             .iter()
             .map(|&(depth_m, q05, q50, q95, skew)| DepthSummary {

@@ -2,6 +2,8 @@
 //! pipeline file) and writes through [`atomic`], so a failure leaves no half-written file.
 
 pub mod atomic;
+pub mod clearance;
+pub mod clearance_figures;
 pub mod mcap;
 pub mod parquet;
 pub mod proto;

@@ -227,6 +227,9 @@ pub struct PipelineFile {
     pub cases: Vec<CaseConfig>,
     #[serde(default)]
     pub outputs: OutputsConfig,
+    /// `[calibration]`: knobs and budget of `wavestrike calibrate` (ignored by `run`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<crate::calibrate::CalibrationConfig>,
 }
 
 /// How a case's members are sampled.
@@ -421,6 +424,9 @@ impl Pipeline {
         )?;
         c.finite("ensemble.azimuth_deg", file.ensemble.azimuth_deg)?;
         validate_statistics(&file.statistics, &c)?;
+        if let Some(cal) = &file.calibration {
+            crate::calibrate::validate_config(cal, source_name)?;
+        }
         let mc = &file.outputs.mcap;
         c.count(
             "outputs.mcap.decimation",

@@ -5,6 +5,8 @@
 //! [`sinks`]; [`pipeline`] wires the stages for a run and [`output`] lays out its directory.
 
 pub mod body;
+pub mod calibrate;
+pub mod calibrate_cli;
 pub mod config;
 pub mod fixtures;
 pub mod integrate;

@@ -38,6 +38,8 @@ enum Command {
     Stats(StatsArgs),
     /// Check a pipeline file and print the resolved configuration, without running it.
     Validate(ValidateArgs),
+    /// Fit the model's unpublished knobs to a reference table of drift quantiles (issue 9).
+    Calibrate(wavestrike::calibrate_cli::CalibrateArgs),
 }
 
 fn finite_f64(s: &str) -> Result<f64, String> {
@@ -307,6 +309,13 @@ fn main() -> ExitCode {
         Command::Trajectory(a) => cmd_trajectory(a),
         Command::Stats(a) => cmd_stats(a),
         Command::Validate(a) => cmd_validate(a),
+        Command::Calibrate(a) => match wavestrike::calibrate_cli::run(&a) {
+            Ok(text) => print_stdout(&text),
+            Err(wavestrike::calibrate_cli::CalibrateCliError::BadInput(m)) => {
+                Err(BadInput(m).into())
+            }
+            Err(e) => Err(e.into()),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -36,6 +36,8 @@ pub enum Command {
     Stats(StatsArgs),
     /// Check a pipeline file and print the resolved configuration, without running it.
     Validate(ValidateArgs),
+    /// Fit the model's unpublished knobs to a reference table of drift quantiles.
+    Calibrate(crate::calibrate_cli::CalibrateArgs),
 }
 
 /// A float flag: NaN and infinity are rejected like any non-number.

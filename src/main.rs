@@ -134,6 +134,13 @@ fn main() -> ExitCode {
         Command::Trajectory(a) => cmd_trajectory(a),
         Command::Stats(a) => cmd_stats(a),
         Command::Validate(a) => cmd_validate(a),
+        Command::Calibrate(a) => match wavestrike::calibrate_cli::run(&a) {
+            Ok(text) => print_stdout(&text),
+            Err(wavestrike::calibrate_cli::CalibrateCliError::BadInput(m)) => {
+                Err(BadInput(m).into())
+            }
+            Err(e) => Err(e.into()),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -397,36 +397,14 @@ pub enum CalibrationError {
     Serialize(String),
 }
 
-/// Which drift quantile a cell holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Quantile {
-    Q05,
-    Q50,
-    Q95,
-}
+pub use crate::report::paper::Quantile;
 
-impl Quantile {
-    pub const ALL: [Quantile; 3] = [Quantile::Q05, Quantile::Q50, Quantile::Q95];
-    pub fn level(self) -> f64 {
-        match self {
-            Quantile::Q05 => 0.05,
-            Quantile::Q50 => 0.5,
-            Quantile::Q95 => 0.95,
-        }
-    }
-    pub fn label(self) -> &'static str {
-        match self {
-            Quantile::Q05 => "q0.05",
-            Quantile::Q50 => "q0.50",
-            Quantile::Q95 => "q0.95",
-        }
-    }
-    fn of(self, s: &crate::stats::DriftStatistics) -> Option<f64> {
-        match self {
-            Quantile::Q05 => s.q05_m,
-            Quantile::Q50 => s.q50_m,
-            Quantile::Q95 => s.q95_m,
-        }
+/// The calibration report's label of a quantile (two decimals, so the columns line up).
+fn quantile_label(q: Quantile) -> &'static str {
+    match q {
+        Quantile::Q05 => "q0.05",
+        Quantile::Q50 => "q0.50",
+        Quantile::Q95 => "q0.95",
     }
 }
 
@@ -450,9 +428,6 @@ pub struct ReferenceTable {
     pub skipped_inconsistent: usize,
 }
 
-const HEADER: &str =
-    "case,impact_speed_mps,peakedness_n,slope_sigma,depth_m,q05_m,q50_m,q95_m,inconsistent";
-
 impl ReferenceTable {
     /// Parse the `data/paper-tables.csv` format; rows flagged inconsistent are skipped.
     pub fn from_csv(text: &str, file: &str) -> Result<ReferenceTable, CalibrationError> {
@@ -461,68 +436,39 @@ impl ReferenceTable {
             line,
             message,
         };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty());
-        match lines.next() {
-            Some((_, h)) if h.trim() == HEADER => {}
-            Some((i, h)) => {
-                return Err(err(
-                    i + 1,
-                    format!("header `{}` is not `{HEADER}`", h.trim()),
-                ))
-            }
-            None => return Err(err(1, "empty file".into())),
-        }
+        let rows =
+            crate::report::paper::parse_table_rows(text).map_err(|e| err(e.line, e.message))?;
         let mut cells = Vec::new();
         let mut skipped = 0;
-        for (i, l) in lines {
-            let f: Vec<&str> = l.split(',').map(str::trim).collect();
-            if f.len() != 9 {
-                return Err(err(i + 1, format!("{} fields, expected 9", f.len())));
+        for r in rows {
+            let numbers = [
+                r.impact_speed_mps,
+                r.peakedness_n,
+                r.slope_sigma,
+                r.depth_m,
+                r.q05_m,
+                r.q50_m,
+                r.q95_m,
+            ];
+            if let Some((j, v)) = numbers.iter().enumerate().find(|(_, v)| **v <= 0.0) {
+                return Err(err(
+                    r.line,
+                    format!("column {}: {v} must be a finite number > 0", j + 2),
+                ));
             }
-            let num = |j: usize| -> Result<f64, CalibrationError> {
-                let v: f64 = f[j].parse().map_err(|_| {
-                    err(
-                        i + 1,
-                        format!("column {}: `{}` is not a number", j + 1, f[j]),
-                    )
-                })?;
-                if v.is_finite() && v > 0.0 {
-                    Ok(v)
-                } else {
-                    Err(err(
-                        i + 1,
-                        format!("column {}: {v} must be a finite number > 0", j + 1),
-                    ))
-                }
-            };
-            let inconsistent = match f[8] {
-                "true" => true,
-                "false" => false,
-                o => {
-                    return Err(err(
-                        i + 1,
-                        format!("inconsistent = `{o}`, expected true or false"),
-                    ))
-                }
-            };
-            let (v, n, s, d) = (num(1)?, num(2)?, num(3)?, num(4)?);
-            let values = [num(5)?, num(6)?, num(7)?];
-            if inconsistent {
+            if r.inconsistent {
                 skipped += 3;
                 continue;
             }
-            for (q, value_m) in Quantile::ALL.into_iter().zip(values) {
+            for q in Quantile::ALL {
                 cells.push(ReferenceCell {
-                    case: f[0].to_string(),
-                    impact_speed_mps: v,
-                    peakedness_n: n,
-                    slope_sigma: s,
-                    depth_m: d,
+                    case: r.case.clone(),
+                    impact_speed_mps: r.impact_speed_mps,
+                    peakedness_n: r.peakedness_n,
+                    slope_sigma: r.slope_sigma,
+                    depth_m: r.depth_m,
                     quantile: q,
-                    value_m,
+                    value_m: r.value(q),
                 });
             }
         }
@@ -1699,7 +1645,7 @@ pub fn report_markdown(problem: &Problem, outcome: &Outcome, calibrated_name: &s
             cell.peakedness_n,
             cell.slope_sigma,
             cell.depth_m,
-            cell.quantile.label(),
+            quantile_label(cell.quantile),
             cell.value_m,
             m.map_or("unreached".into(), |v| format!("{v:.3}")),
             m.map_or("—".into(), |v| format!("{:.3}", v / cell.value_m)),
@@ -1872,7 +1818,10 @@ mod tests {
             ReferenceTable::from_csv(include_str!("../data/paper-tables.csv"), "paper").unwrap();
         assert_eq!(t.cells.len(), 63);
         assert_eq!(t.skipped_inconsistent, 9);
-        let bad = format!("{HEADER}\n1,300,2,0.2,12.2,0.13,x,0.32,false\n");
+        let bad = format!(
+            "{}\n1,300,2,0.2,12.2,0.13,x,0.32,false\n",
+            crate::report::paper::TABLE_HEADER
+        );
         let e = ReferenceTable::from_csv(&bad, "t.csv")
             .unwrap_err()
             .to_string();

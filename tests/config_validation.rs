@@ -927,28 +927,6 @@ fn every_check_row_is_rejected_with_key_value_and_range() {
     );
 }
 
-/// Every file under `root` (relative path → bytes); empty when `root` does not exist.
-fn snapshot(root: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(base: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in entries {
-            let p = e.unwrap().path();
-            let rel = p.strip_prefix(base).unwrap().to_string_lossy().into_owned();
-            if p.is_dir() {
-                out.insert(format!("{rel}/"), Vec::new());
-                walk(base, &p, out);
-            } else {
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(root, root, &mut out);
-    out
-}
-
 /// A directory holding an earlier complete run of the smoke pipeline.
 fn earlier_results(tmp: &Path) -> std::path::PathBuf {
     let out = tmp.join("earlier");
@@ -979,7 +957,7 @@ fn run_bin(args: &[&str], env: &[(&str, &str)]) -> Output {
 fn every_check_row_exits_2_and_leaves_the_output_directory_alone() {
     let tmp = tempfile::tempdir().unwrap();
     let earlier = earlier_results(tmp.path());
-    let before = snapshot(&earlier);
+    let before = common::snapshot(&earlier);
     let mut failures = Vec::new();
     for r in rows() {
         let file = tmp.path().join(format!("{}.toml", r.id));
@@ -1013,7 +991,7 @@ fn every_check_row_exits_2_and_leaves_the_output_directory_alone() {
         if fresh.exists() {
             failures.push(format!("row `{}`: created {}", r.id, fresh.display()));
         }
-        if snapshot(&earlier) != before {
+        if common::snapshot(&earlier) != before {
             failures.push(format!("row `{}`: changed the earlier results", r.id));
         }
         let v = run_bin(&["validate", f], &[]);
@@ -1117,7 +1095,7 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
 fn every_cli_row_exits_2_and_creates_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let earlier = earlier_results(tmp.path());
-    let before = snapshot(&earlier);
+    let before = common::snapshot(&earlier);
     let mut failures = Vec::new();
     for r in cli_rows(tmp.path(), &earlier) {
         let args: Vec<&str> = r.args.iter().map(String::as_str).collect();
@@ -1140,7 +1118,7 @@ fn every_cli_row_exits_2_and_creates_nothing() {
             failures.push(format!("row `{}`: created the output directory", r.id));
             let _ = std::fs::remove_dir_all(tmp.path().join("cli-out"));
         }
-        if snapshot(&earlier) != before {
+        if common::snapshot(&earlier) != before {
             failures.push(format!("row `{}`: changed the earlier results", r.id));
         }
     }

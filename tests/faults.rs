@@ -18,31 +18,9 @@ fn smoke_text() -> String {
     std::fs::read_to_string(common::root().join("pipelines/smoke.toml")).unwrap()
 }
 
-/// Every file under `root` (relative path → bytes).
-fn snapshot(root: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(base: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in entries {
-            let p = e.unwrap().path();
-            let rel = p.strip_prefix(base).unwrap().to_string_lossy().into_owned();
-            if p.is_dir() {
-                out.insert(format!("{rel}/"), Vec::new());
-                walk(base, &p, out);
-            } else {
-                out.insert(rel, std::fs::read(&p).unwrap_or_default());
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(root, root, &mut out);
-    out
-}
-
 /// Temporary files (`.*.tmp`) left anywhere under `root`.
 fn leftover_temporaries(root: &Path) -> Vec<String> {
-    snapshot(root)
+    common::snapshot(root)
         .into_keys()
         .filter(|k| {
             let name = k.trim_end_matches('/').rsplit('/').next().unwrap_or("");
@@ -54,7 +32,7 @@ fn leftover_temporaries(root: &Path) -> Vec<String> {
 /// Every file of `before` is still there with the same bytes (new complete files may be added:
 /// a failing shard may have published some of its own outputs before the failure).
 fn assert_intact(before: &BTreeMap<String, Vec<u8>>, root: &Path) {
-    let now = snapshot(root);
+    let now = common::snapshot(root);
     for (path, bytes) in before {
         match now.get(path) {
             None => panic!("{path} disappeared"),
@@ -220,7 +198,7 @@ fn first_shard_done(tmp: &Path) -> PathBuf {
 fn a_failing_shard_leaves_the_completed_shard_intact() {
     let tmp = tempfile::tempdir().unwrap();
     let out = first_shard_done(tmp.path());
-    let before = snapshot(&out);
+    let before = common::snapshot(&out);
     // Shard 1's manifest cannot be published.
     let blocker = out.join("manifests/shard-00001-of-00002.json");
     std::fs::create_dir_all(&blocker).unwrap();
@@ -270,7 +248,7 @@ fn disk_full_while_writing_stops_the_shard_and_keeps_earlier_outputs() {
     }
     let tmp = tempfile::tempdir().unwrap();
     let out = first_shard_done(tmp.path());
-    let before = snapshot(&out);
+    let before = common::snapshot(&out);
     let (p, dir, result) = second_shard(&out);
     // The shard manifest's temporary goes to a device that is always full (ENOSPC).
     let manifest = output::shard_manifest_path(&out, dir.shard);

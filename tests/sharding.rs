@@ -2,7 +2,6 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
@@ -34,26 +33,6 @@ fn run_with_env(out: &Path, env: &[(&str, &str)], extra: &[&str]) -> std::proces
         c.env(k, v);
     }
     c.output().unwrap()
-}
-
-/// Every file under `dir` with its bytes.
-fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.insert(
-                    p.strip_prefix(dir).unwrap().display().to_string(),
-                    std::fs::read(&p).unwrap(),
-                );
-            }
-        }
-    }
-    out
 }
 
 #[test]
@@ -144,11 +123,11 @@ fn a_completed_shard_is_skipped_on_rerun_and_nothing_changes() {
             .status
             .success()
     );
-    let before = snapshot(&out);
+    let before = common::snapshot(&out);
     let o = run_with_env(&out, &[], &["--shard-index", "0", "--shard-count", "2"]);
     assert!(o.status.success());
     assert_eq!(
-        snapshot(&out),
+        common::snapshot(&out),
         before,
         "rerunning a completed shard changed files"
     );
@@ -159,7 +138,7 @@ fn another_pipeline_is_refused_unless_forced() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
     assert!(run_with_env(&out, &[], &[]).status.success());
-    let before = snapshot(&out);
+    let before = common::snapshot(&out);
     let other = dir.path().join("other.toml");
     std::fs::write(
         &other,
@@ -188,7 +167,7 @@ fn another_pipeline_is_refused_unless_forced() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert_eq!(
-        snapshot(&out),
+        common::snapshot(&out),
         before,
         "a refused run changed the directory"
     );

@@ -51,6 +51,26 @@ pub enum Quantile {
 impl Quantile {
     /// In the order of the paper's tables: Table 1 = q0.5, Table 2 = q0.95, Table 3 = q0.05.
     pub const TABLE_ORDER: [Quantile; 3] = [Quantile::Q50, Quantile::Q95, Quantile::Q05];
+    /// In increasing level.
+    pub const ALL: [Quantile; 3] = [Quantile::Q05, Quantile::Q50, Quantile::Q95];
+
+    /// The probability level p of q_p.
+    pub fn level(self) -> f64 {
+        match self {
+            Quantile::Q05 => 0.05,
+            Quantile::Q50 => 0.5,
+            Quantile::Q95 => 0.95,
+        }
+    }
+
+    /// q_p of a set of drift statistics.
+    pub fn of(self, s: &crate::stats::DriftStatistics) -> Option<f64> {
+        match self {
+            Quantile::Q05 => s.q05_m,
+            Quantile::Q50 => s.q50_m,
+            Quantile::Q95 => s.q95_m,
+        }
+    }
 
     pub fn label(self) -> &'static str {
         match self {
@@ -76,31 +96,66 @@ pub struct PaperTableError {
     pub message: String,
 }
 
-/// Parse the CSV text (header `case,impact_speed_mps,peakedness_n,slope_sigma,depth_m,q05_m,q50_m,q95_m,inconsistent`).
-pub fn parse_paper_tables(text: &str) -> Result<Vec<PaperCell>, PaperTableError> {
-    const HEADER: &str =
-        "case,impact_speed_mps,peakedness_n,slope_sigma,depth_m,q05_m,q50_m,q95_m,inconsistent";
-    let mut lines = text.lines().enumerate();
+/// Header of the table format (`data/paper-tables.csv`, and a user's own drop-test tables).
+pub const TABLE_HEADER: &str =
+    "case,impact_speed_mps,peakedness_n,slope_sigma,depth_m,q05_m,q50_m,q95_m,inconsistent";
+
+/// One row of a table in the paper-tables format, its case a free label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableRow {
+    /// 1-based line number in the text.
+    pub line: usize,
+    pub case: String,
+    pub impact_speed_mps: f64,
+    pub peakedness_n: f64,
+    pub slope_sigma: f64,
+    pub depth_m: f64,
+    pub q05_m: f64,
+    pub q50_m: f64,
+    pub q95_m: f64,
+    pub inconsistent: bool,
+}
+
+impl TableRow {
+    /// The value of quantile `q`.
+    pub fn value(&self, q: Quantile) -> f64 {
+        match q {
+            Quantile::Q05 => self.q05_m,
+            Quantile::Q50 => self.q50_m,
+            Quantile::Q95 => self.q95_m,
+        }
+    }
+}
+
+/// Parse a table in the paper-tables format: the header, then nine comma-separated fields a row
+/// (numbers finite, `inconsistent` true or false). Shared by the report and `wavestrike calibrate`.
+pub fn parse_table_rows(text: &str) -> Result<Vec<TableRow>, PaperTableError> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
     match lines.next() {
-        Some((_, h)) if h.trim() == HEADER => {}
-        _ => {
+        Some((_, h)) if h.trim() == TABLE_HEADER => {}
+        Some((i, h)) => {
+            return Err(PaperTableError {
+                line: i + 1,
+                message: format!("header `{}` is not `{TABLE_HEADER}`", h.trim()),
+            })
+        }
+        None => {
             return Err(PaperTableError {
                 line: 1,
-                message: format!("expected header `{HEADER}`"),
+                message: format!("empty table; expected header `{TABLE_HEADER}`"),
             })
         }
     }
-    let mut cells = Vec::new();
+    let mut rows = Vec::new();
     for (i, line) in lines {
-        let line = line.trim();
-        if line.is_empty() {
-            continue;
-        }
         let err = |message: String| PaperTableError {
             line: i + 1,
             message,
         };
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let f: Vec<&str> = line.trim().split(',').map(str::trim).collect();
         if f.len() != 9 {
             return Err(err(format!("expected 9 fields, found {}", f.len())));
         }
@@ -116,10 +171,9 @@ pub fn parse_paper_tables(text: &str) -> Result<Vec<PaperCell>, PaperTableError>
                     ))
                 })
         };
-        cells.push(PaperCell {
-            case: f[0]
-                .parse()
-                .map_err(|_| err(format!("case `{}` is not a whole number", f[0])))?,
+        rows.push(TableRow {
+            line: i + 1,
+            case: f[0].to_string(),
             impact_speed_mps: num(1)?,
             peakedness_n: num(2)?,
             slope_sigma: num(3)?,
@@ -138,7 +192,30 @@ pub fn parse_paper_tables(text: &str) -> Result<Vec<PaperCell>, PaperTableError>
             },
         });
     }
-    Ok(cells)
+    Ok(rows)
+}
+
+/// Parse the paper's tables (the format above with whole-number case labels).
+pub fn parse_paper_tables(text: &str) -> Result<Vec<PaperCell>, PaperTableError> {
+    parse_table_rows(text)?
+        .into_iter()
+        .map(|r| {
+            Ok(PaperCell {
+                case: r.case.parse().map_err(|_| PaperTableError {
+                    line: r.line,
+                    message: format!("case `{}` is not a whole number", r.case),
+                })?,
+                impact_speed_mps: r.impact_speed_mps,
+                peakedness_n: r.peakedness_n,
+                slope_sigma: r.slope_sigma,
+                depth_m: r.depth_m,
+                q05_m: r.q05_m,
+                q50_m: r.q50_m,
+                q95_m: r.q95_m,
+                inconsistent: r.inconsistent,
+            })
+        })
+        .collect()
 }
 
 /// The embedded tables (parsed once).

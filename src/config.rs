@@ -483,6 +483,7 @@ impl Pipeline {
         }
         let body = resolve_body(&file.body, &c)?;
         validate_model(&file.model, &c)?;
+        validate_added_mass(&file.model, &body, &c)?;
         validate_integrator(&file.integrator, &c)?;
         c.range(
             "stopping.min_speed_mps",
@@ -804,6 +805,40 @@ fn resolve_body(b: &BodyConfig, c: &Checker) -> Result<BodySpec, ConfigError> {
     c.positive("body.axial_inertia_kgm2", spec.axial_inertia())?;
     c.positive("body.transverse_inertia_kgm2", spec.transverse_inertia())?;
     Ok(spec)
+}
+
+/// Added mass and inertia (outside the paper) are bounded by the displaced water: ρΠ and ρΠL²/12.
+fn validate_added_mass(m: &ModelSwitches, body: &BodySpec, c: &Checker) -> Result<(), ConfigError> {
+    let displaced = m.water_density_kgpm3 * body.volume_m3;
+    let pitch = displaced * body.length_m * body.length_m / 12.0;
+    for (key, v, max, what) in [
+        (
+            "model.added_mass_axial_kg",
+            m.added_mass_axial_kg,
+            displaced,
+            "ρΠ",
+        ),
+        (
+            "model.added_mass_transverse_kg",
+            m.added_mass_transverse_kg,
+            displaced,
+            "ρΠ",
+        ),
+        (
+            "model.added_pitch_inertia_kgm2",
+            m.added_pitch_inertia_kgm2,
+            pitch,
+            "ρΠL²/12",
+        ),
+    ] {
+        c.range(
+            key,
+            v,
+            (0.0..=max).contains(&v),
+            &format!("a finite number in [0, {what} = {max}]"),
+        )?;
+    }
+    Ok(())
 }
 
 fn validate_model(m: &ModelSwitches, c: &Checker) -> Result<(), ConfigError> {

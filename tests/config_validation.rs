@@ -452,6 +452,27 @@ fn rows() -> Vec<Row> {
             NONNEG,
         ),
         row(
+            "model-added-mass-axial",
+            "model.added_mass_axial_kg",
+            vec![set("model", "added_mass_axial_kg", "400.0")],
+            "400",
+            "ρΠ = 358.75",
+        ),
+        row(
+            "model-added-mass-transverse",
+            "model.added_mass_transverse_kg",
+            vec![set("model", "added_mass_transverse_kg", "-1.0")],
+            "-1",
+            "ρΠ = 358.75",
+        ),
+        row(
+            "model-added-pitch-inertia",
+            "model.added_pitch_inertia_kgm2",
+            vec![set("model", "added_pitch_inertia_kgm2", "nan")],
+            "NaN",
+            "ρΠL²/12",
+        ),
+        row(
             "model-lift-threshold",
             "model.lift_direction_threshold",
             vec![set("model", "lift_direction_threshold", "1.0")],

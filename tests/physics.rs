@@ -401,3 +401,111 @@ fn time_limit_and_speed_stall_stop_the_member() {
     assert_eq!(o.stop_reason, StopReason::SpeedStall);
     assert!(!o.stop_reason.is_failure());
 }
+
+#[test]
+fn isotropic_added_mass_slows_the_free_fall_by_the_effective_mass() {
+    let body = mk84();
+    let ma = 200.0;
+    let switches = ModelSwitches {
+        hydrodynamic_forces: false,
+        added_mass_axial_kg: ma,
+        added_mass_transverse_kg: ma,
+        ..Default::default()
+    };
+    let dynamics = Dynamics::new(&body, &switches);
+    let a = (body.mass_kg - switches.water_density_kgpm3 * body.volume_m3) * switches.gravity_mps2
+        / (body.mass_kg + ma);
+    let v0 = 300.0;
+    let o = run(
+        &dynamics,
+        switches.entry.initial_state(v0, 0.3, 0.7),
+        &PAPER_DEPTHS_M,
+        &dp(1e-10),
+    );
+    for c in o.crossings.iter().map(|c| c.unwrap()) {
+        let t = (-v0 + (v0 * v0 + 2.0 * a * c.depth_m).sqrt()) / a;
+        assert!((c.t_s - t).abs() < 1e-9 * t, "t {} vs {t}", c.t_s);
+        assert!(
+            c.drift_m() < 1e-9,
+            "isotropic added mass has no Munk moment: drift {}",
+            c.drift_m()
+        );
+    }
+}
+
+#[test]
+fn axial_added_mass_enters_the_quadratic_drag_solution_as_extra_inertia() {
+    let body = mk84();
+    let (cd, ma1) = (0.03, 150.0);
+    let switches = ModelSwitches {
+        coefficients: CoefficientModel::Constant {
+            cd,
+            cl: 0.0,
+            cm: 0.0,
+        },
+        added_mass_axial_kg: ma1,
+        ..Default::default()
+    };
+    let dynamics = Dynamics::new(&body, &switches);
+    let rho = switches.water_density_kgpm3;
+    let area = std::f64::consts::PI * body.diameter_m.powi(2) / 4.0;
+    let m_eff = body.mass_kg + ma1;
+    let g1 = (body.mass_kg - rho * body.volume_m3) * switches.gravity_mps2 / m_eff;
+    let k = rho * cd * area / (2.0 * m_eff);
+    let vt = (g1 / k).sqrt();
+    let v0 = 300.0;
+    let c = (vt / v0).atanh();
+    let o = run(
+        &dynamics,
+        switches.entry.initial_state(v0, 0.0, 0.0),
+        &PAPER_DEPTHS_M,
+        &dp(1e-10),
+    );
+    for x in o.crossings.iter().map(|x| x.unwrap()) {
+        let t = ((c.sinh() * (k * x.depth_m).exp()).asinh() - c) / (vt * k);
+        assert!(
+            (x.t_s - t).abs() < 1e-9 * t,
+            "H={}: t {} vs {t}",
+            x.depth_m,
+            x.t_s
+        );
+    }
+}
+
+#[test]
+fn transverse_added_mass_gives_a_destabilising_munk_moment() {
+    let body = mk84();
+    let switches = ModelSwitches {
+        hydrodynamic_forces: false,
+        added_mass_transverse_kg: 300.0,
+        ..Default::default()
+    };
+    let dynamics = Dynamics::new(&body, &switches);
+    let y0 = switches.entry.initial_state(300.0, 0.1, 0.0);
+    let stop = StopSettings {
+        max_time_s: 0.02,
+        min_speed_mps: 0.0,
+    };
+    let o = integrate(&dynamics, y0, &[1e9], &dp(1e-10), &stop, &mut ());
+    let alpha = |y: &State| {
+        let e = orientation(y) * Vector3::x();
+        let v = Vector3::new(y[3], y[4], y[5]).normalize();
+        e.dot(&v).clamp(-1.0, 1.0).acos()
+    };
+    assert!(
+        alpha(&o.final_state) > alpha(&y0) + 1e-3,
+        "α {} → {}",
+        alpha(&y0),
+        alpha(&o.final_state)
+    );
+    // Off (D0), nothing turns the body without hydrodynamics.
+    let plain = Dynamics::new(
+        &body,
+        &ModelSwitches {
+            hydrodynamic_forces: false,
+            ..Default::default()
+        },
+    );
+    let o = integrate(&plain, y0, &[1e9], &dp(1e-10), &stop, &mut ());
+    assert!((alpha(&o.final_state) - alpha(&y0)).abs() < 1e-3);
+}

@@ -156,6 +156,8 @@ pub struct Dynamics {
     torque_sign: f64,
     /// Partial-immersion ramp length (m); 0 = full-water forces from t = 0 (D0).
     immersion_length_m: f64,
+    /// Added masses (axial, transverse) in kg; both 0 in D0, which keeps the plain m du/dt = F.
+    added_mass: Option<(f64, f64)>,
 }
 
 impl Dynamics {
@@ -181,7 +183,7 @@ impl Dynamics {
             buoyancy_n,
             cm_cv_offset_m: body.cm_cv_offset_m,
             j1: body.axial_inertia(),
-            j2: body.transverse_inertia(),
+            j2: body.transverse_inertia() + switches.added_pitch_inertia_kgm2,
             half_rho_area: 0.5 * rho * area,
             torque_arm_m: length(switches.torque_arm),
             body_length_m: body.length_m,
@@ -199,6 +201,12 @@ impl Dynamics {
             },
             torque_sign: switches.torque_sign.factor(),
             immersion_length_m: switches.entry.immersion_length_m,
+            added_mass: (switches.added_mass_axial_kg != 0.0
+                || switches.added_mass_transverse_kg != 0.0)
+                .then_some((
+                    switches.added_mass_axial_kg,
+                    switches.added_mass_transverse_kg,
+                )),
             switches: switches.clone(),
         }
     }
@@ -332,12 +340,30 @@ impl Dynamics {
         let d = self.diagnostics_with_rotation(y, &rot);
         let q = Quaternion::new(y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
         let omega = angular_velocity(y);
-        let accel = (d.weight_buoyancy_n + d.drag_n + d.lift_n) / self.mass_kg;
+        let force = d.weight_buoyancy_n + d.drag_n + d.lift_n;
+        // With added mass the body-frame Kirchhoff equations hold: M (du_b/dt) + ω × (M u_b) = F_b,
+        // with M = diag(m + m_a1, m + m_a2, m + m_a2), and the Munk moment −u_b × (M u_b) joins
+        // the torque. Without it (D0) this is m du/dt = F exactly.
+        let (accel, munk_b) = match self.added_mass {
+            None => (force / self.mass_kg, None),
+            Some((ma1, ma2)) => {
+                let u_b = rot.tr_mul(&(velocity(y) - self.water_velocity));
+                let f_b = rot.tr_mul(&force);
+                let m_diag =
+                    Vector3::new(self.mass_kg + ma1, self.mass_kg + ma2, self.mass_kg + ma2);
+                let mu = m_diag.component_mul(&u_b);
+                let du_b = (f_b - omega.cross(&mu)).component_div(&m_diag);
+                (rot * (du_b + omega.cross(&u_b)), Some(-u_b.cross(&mu)))
+            }
+        };
         // dq/dt = ½ q ⊗ (0, ω).
         let dq = q * Quaternion::from_parts(0.0, omega) * 0.5;
         // Torque in body components, then J dω/dt = τ − ω × (Jω).
         let torque_e = d.hydro_torque_nm + d.buoyancy_torque_nm;
-        let torque_b = rot.tr_mul(&torque_e);
+        let torque_b = match munk_b {
+            None => rot.tr_mul(&torque_e),
+            Some(munk) => rot.tr_mul(&torque_e) + munk,
+        };
         let gyro = if self.switches.gyroscopic_term {
             let jw = Vector3::new(self.j1 * omega.x, self.j2 * omega.y, self.j2 * omega.z);
             omega.cross(&jw)

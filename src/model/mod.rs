@@ -174,6 +174,15 @@ pub struct ModelSwitches {
     /// Fit knob: multiplier of C_m for α > π/2.
     #[serde(default = "default_one")]
     pub k_cm_tail: f64,
+    /// Added mass along the body axis (kg), outside the paper: 0 (D0) up to ρΠ.
+    #[serde(default)]
+    pub added_mass_axial_kg: f64,
+    /// Added mass across the body axis (kg), outside the paper: 0 (D0) up to ρΠ.
+    #[serde(default)]
+    pub added_mass_transverse_kg: f64,
+    /// Added pitch (transverse) moment of inertia (kg m²), outside the paper: 0 (D0) up to ρΠL²/12.
+    #[serde(default)]
+    pub added_pitch_inertia_kgm2: f64,
     /// A2: |e × û| below which the lift direction is undefined and lift and torque are set to 0.
     #[serde(default = "default_lift_threshold")]
     pub lift_direction_threshold: f64,

@@ -509,3 +509,24 @@ fn transverse_added_mass_gives_a_destabilising_munk_moment() {
     let o = integrate(&plain, y0, &[1e9], &dp(1e-10), &stop, &mut ());
     assert!((alpha(&o.final_state) - alpha(&y0)).abs() < 1e-3);
 }
+
+#[test]
+fn default_adaptive_integrator_is_within_1e5_of_converged_rk4_on_the_issue_member() {
+    // Issue 8's accuracy target: the D0 trajectory V = 300 m/s, σ = 0.2, s = 1 to 250 m with the
+    // default integrator settings, against RK4 at dt = 1e-5 s (converged: see the test above).
+    let dynamics = fixtures::d0_dynamics();
+    let y0 = fixtures::reference_initial_state(1.0, 0.0);
+    let converged = drifts(&run(&dynamics, y0, &PAPER_DEPTHS_M, &rk4(1e-5)));
+    let default = drifts(&run(
+        &dynamics,
+        y0,
+        &PAPER_DEPTHS_M,
+        &IntegratorSettings::default(),
+    ));
+    for ((d, c), h) in default.iter().zip(&converged).zip(PAPER_DEPTHS_M) {
+        assert!(
+            ((d - c) / c).abs() < 1e-5,
+            "H = {h}: default {d} vs converged {c}"
+        );
+    }
+}

@@ -74,7 +74,7 @@ fn smoke_run_summary_agrees_with_statistics_of_the_per_member_drifts() {
             );
         }
     }
-    let opts: StatsOptions = pipeline.file.statistics.clone();
+    let opts: StatsOptions = pipeline.file.statistics;
     let c0 = &summary["cases"][0];
     assert_eq!(c0["name"], "quadrature");
     assert_eq!(c0["members"], 9);

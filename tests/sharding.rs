@@ -5,6 +5,13 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
+/// (scheduler environment, extra CLI flags, expected manifest name or error text).
+type ShardCase = (
+    &'static [(&'static str, &'static str)],
+    &'static [&'static str],
+    &'static str,
+);
+
 fn smoke() -> std::path::PathBuf {
     common::root().join("pipelines/smoke.toml")
 }
@@ -37,7 +44,7 @@ fn run_with_env(out: &Path, env: &[(&str, &str)], extra: &[&str]) -> std::proces
 
 #[test]
 fn scheduler_environments_select_the_shard() {
-    let cases: &[(&[(&str, &str)], &[&str], &str)] = &[
+    let cases: &[ShardCase] = &[
         (
             &[
                 ("SLURM_ARRAY_TASK_ID", "1"),
@@ -82,7 +89,7 @@ fn scheduler_environments_select_the_shard() {
 
 #[test]
 fn bad_shard_settings_are_bad_input_and_write_nothing() {
-    let bad: &[(&[(&str, &str)], &[&str], &str)] = &[
+    let bad: &[ShardCase] = &[
         (&[("JOB_COMPLETION_INDEX", "2")], &[], "shard count"),
         (
             &[],

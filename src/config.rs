@@ -912,6 +912,14 @@ fn validate_integrator(s: &IntegratorSettings, c: &Checker) -> Result<(), Config
         });
     }
     c.open_unit("integrator.safety_factor", s.safety_factor)?;
+    // α = 0.2 − 0.75 β of the PI controller must stay positive (Hairer & Wanner II.4).
+    c.range(
+        "integrator.pi_beta",
+        s.pi_beta,
+        (0.0..=0.2).contains(&s.pi_beta),
+        "0 <= value <= 0.2",
+    )?;
+    c.positive("integrator.kink_step_s", s.kink_step_s)?;
     c.count("integrator.max_steps", s.max_steps, 1, u64::MAX)?;
     Ok(())
 }

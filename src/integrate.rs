@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::model::dynamics::{normalise_quaternion, Dynamics, State, POS, STATE_LEN};
-use crate::slicing::{locate_crossing, DepthCrossing, StepInterpolant};
+use crate::slicing::{bracketed_root, locate_crossing, DepthCrossing, StepInterpolant};
 
 /// A system of 13 first-order ODEs in the layout of [`State`].
 pub trait OdeSystem {
@@ -15,6 +15,14 @@ pub trait OdeSystem {
     fn rhs(&self, y: &State) -> State;
     /// Speed through the water, for the stall stop (m/s).
     fn speed(&self, y: &State) -> f64;
+    /// A continuous function of the state whose sign change marks a surface where the right-hand
+    /// side has a kink (a jump in a derivative), or `None` when the system has none. The adaptive
+    /// driver lands a step on such a surface: error estimates across a kink are unreliable, and
+    /// the error they let through does not shrink with the tolerance.
+    #[inline]
+    fn kink_function(&self, _y: &State) -> Option<f64> {
+        None
+    }
 }
 
 impl OdeSystem for Dynamics {
@@ -25,6 +33,10 @@ impl OdeSystem for Dynamics {
     #[inline]
     fn speed(&self, y: &State) -> f64 {
         self.speed_through_water(y)
+    }
+    #[inline]
+    fn kink_function(&self, y: &State) -> Option<f64> {
+        self.broadside_function(y)
     }
 }
 
@@ -56,6 +68,9 @@ fn d_hmax() -> f64 {
 }
 fn d_hmin() -> f64 {
     1e-12
+}
+fn d_kink_step() -> f64 {
+    1e-5
 }
 fn d_max_steps() -> u64 {
     20_000_000
@@ -106,6 +121,17 @@ pub struct IntegratorSettings {
     /// β of the PI step-size controller (Hairer's DOPRI5 default 0.04; 0 = plain I-controller).
     #[serde(default = "d_pi_beta")]
     pub pi_beta: f64,
+    /// DP5(4): cross kinks of the right-hand side (the coefficient law switches branch at
+    /// broadside, α = π/2, where C_l grows like (α − π/2)^0.7) with a step of `kink_step_s`
+    /// centred on the kink, located on the dense output of the trial that first crossed it, and
+    /// let the steps after it grow at most like the time since the kink. A step straddling such a
+    /// kink fools the embedded error estimate (both orders err alike), and the error let through
+    /// does not shrink with the tolerance. `false` = plain error control everywhere.
+    #[serde(default = "d_true")]
+    pub land_on_kinks: bool,
+    /// DP5(4): size of the step that crosses a kink (s); see `land_on_kinks`.
+    #[serde(default = "d_kink_step")]
+    pub kink_step_s: f64,
     /// Accepted steps before giving up with `step-limit`.
     #[serde(default = "d_max_steps")]
     pub max_steps: u64,
@@ -227,7 +253,7 @@ impl TrajectoryRecorder {
 
 impl StepObserver for TrajectoryRecorder {
     fn observe(&mut self, t_s: f64, y: &State) {
-        if self.seen % self.every == 0 {
+        if self.seen.is_multiple_of(self.every) {
             self.samples.push((t_s, *y));
             self.pending = None;
         } else {
@@ -323,6 +349,14 @@ const D4: f64 = -10690763975.0 / 1880347072.0;
 const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
+
+/// After crossing a kink, a step may be at most this multiple of the time since the kink: the
+/// solution there behaves like (t − t_kink)^1.7, and the error estimate holds only for steps short
+/// against the distance to the singularity.
+const KINK_GROWTH: f64 = 2.0;
+
+/// ln 1e-4: floor of the previous error in the PI controller (Hairer's DOPRI5 `facold`).
+const LN_ERR_PREV_FLOOR: f64 = -9.210_340_371_976_182;
 
 /// One Dormand-Prince step: the 5th-order solution, its FSAL derivative, the stages for dense
 /// output and the scaled error norm (≤ 1 accepts).
@@ -454,9 +488,12 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
         Method::Dp54 => settings.initial_step_s.min(settings.max_step_s),
     };
     let mut last_rejected = false;
+    // Time of the last kink crossed, while the steps after it are still growing away from it.
+    let mut kink_at: Option<f64> = None;
     // PI controller (Gustafsson; Hairer & Wanner II.4): exponents on this and the last error.
     let alpha_exp = 0.2 - 0.75 * settings.pi_beta;
-    let mut err_prev: f64 = 1e-4;
+    // ln of the last accepted error, floored (Hairer's DOPRI5 starts it at and floors it to 1e-4).
+    let mut ln_err_prev: f64 = LN_ERR_PREV_FLOOR;
     loop {
         if accepted >= settings.max_steps {
             return finish(
@@ -492,22 +529,46 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                 }
                 let f1 = sys.rhs(&y1n);
                 evals += 1;
-                (
-                    y1n,
-                    f1,
+                let interp = if crossing_in_step(&y1n, depths_m, next_depth) {
                     StepInterpolant::Hermite {
                         y0: y,
                         f0: f,
                         y1: y1n,
                         f1,
                         h: step_h,
-                    },
-                )
+                    }
+                } else {
+                    StepInterpolant::None
+                };
+                (y1n, f1, interp)
             }
             Method::Dp54 => {
                 let step = dopri_step(sys, &y, &f, step_h, settings.rtol, settings.atol);
                 evals += 6;
                 let err = step.error_norm;
+                // A trial across a kink is redone so that the kink is crossed by one short step
+                // centred on it, whatever its (there unreliable) error estimate says.
+                if settings.land_on_kinks && err.is_finite() {
+                    if let Some(theta) = kink_in_step(sys, &y, &step, step_h) {
+                        let to_kink = theta * step_h;
+                        let half = 0.5 * settings.kink_step_s;
+                        let redo = if to_kink > half {
+                            Some(to_kink - half)
+                        } else if step_h > settings.kink_step_s {
+                            Some(settings.kink_step_s)
+                        } else {
+                            None
+                        };
+                        if let Some(h_redo) = redo {
+                            rejected += 1;
+                            h = h_redo;
+                            last_rejected = true;
+                            continue;
+                        }
+                        // This (short) trial crosses the kink: remember where it is.
+                        kink_at = Some(t + to_kink);
+                    }
+                }
                 if !err.is_finite() || err > 1.0 {
                     rejected += 1;
                     let factor = if err.is_finite() {
@@ -528,13 +589,21 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                     continue;
                 }
                 let growth_cap = if last_rejected { 1.0 } else { 10.0 };
-                let err_acc = err.max(1e-10);
+                // err^(−α) · err_prev^β through logarithms: one ln and one exp per step.
+                let ln_err = err.max(1e-10).ln();
                 let factor = (settings.safety_factor
-                    * err_acc.powf(-alpha_exp)
-                    * err_prev.powf(settings.pi_beta))
+                    * (settings.pi_beta * ln_err_prev - alpha_exp * ln_err).exp())
                 .clamp(0.2, growth_cap);
-                err_prev = err_acc.max(1e-4);
+                ln_err_prev = ln_err.max(LN_ERR_PREV_FLOOR);
                 h = (step_h * factor).min(settings.max_step_s);
+                if let Some(t_kink) = kink_at {
+                    let since = t + step_h - t_kink;
+                    if since > 0.0 && h > KINK_GROWTH * since {
+                        h = KINK_GROWTH * since;
+                    } else if h <= KINK_GROWTH * since {
+                        kink_at = None;
+                    }
+                }
                 last_rejected = false;
                 let mut y1 = step.y1;
                 let f1 = step.k[6];
@@ -611,7 +680,33 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
     }
 }
 
+/// θ ∈ (0, 1) where a kink of `sys` lies inside the trial step from `y`, located on the trial's
+/// dense output, or `None` when the step does not cross one.
+fn kink_in_step<S: OdeSystem>(sys: &S, y: &State, step: &DopriStep, h: f64) -> Option<f64> {
+    let g0 = sys.kink_function(y)?;
+    let g1 = sys.kink_function(&step.y1)?;
+    // Opposite signs; NaN (a failing state) is left to the finiteness checks.
+    if g0 * g1 >= 0.0 || g0.is_nan() || g1.is_nan() {
+        return None;
+    }
+    let interp = StepInterpolant::Dopri {
+        coeffs: step.dense(y, h),
+    };
+    let theta = bracketed_root(|th| sys.kink_function(&interp.eval(th)).unwrap_or(0.0));
+    (theta > 0.0 && theta < 1.0).then_some(theta)
+}
+
 #[inline]
 fn crossing_in_step(y1: &State, depths_m: &[f64], next_depth: usize) -> bool {
     next_depth < depths_m.len() && y1[POS + 2] <= -depths_m[next_depth]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_controller_floor_is_ln_of_1e_minus_4() {
+        assert_eq!(LN_ERR_PREV_FLOOR, 1e-4f64.ln());
+    }
 }

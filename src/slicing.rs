@@ -142,17 +142,26 @@ impl StepInterpolant {
 /// Iterations of the bracketing root search: far more than the ~50 bisections that exhaust f64.
 const MAX_ROOT_ITERATIONS: usize = 200;
 
-/// θ ∈ [0, 1] where the interpolated z equals `level` (z(0) > level ≥ z(1)), by the Illinois
-/// variant of regula falsi, which keeps a bracket and converges superlinearly.
+/// θ ∈ [0, 1] where the interpolated z equals `level` (z(0) > level ≥ z(1)).
 pub fn locate_crossing(interp: &StepInterpolant, level: f64) -> f64 {
-    let g = |th: f64| interp.eval_component(th, POS + 2) - level;
+    bracketed_root(|th| interp.eval_component(th, POS + 2) - level)
+}
+
+/// θ ∈ [0, 1] where `g` changes sign (g(0) and g(1) of opposite signs, either way round), by the
+/// Illinois variant of regula falsi, which keeps a bracket and converges superlinearly. When the
+/// ends do not bracket a root (round-off), the end where g has the sign of g(1) is returned.
+pub fn bracketed_root(g: impl Fn(f64) -> f64) -> f64 {
+    let g0 = g(0.0);
+    // Orient so that the search sees g(a) ≥ 0 at a = 0.
+    let flip = if g0 < 0.0 { -1.0 } else { 1.0 };
+    let g = |th: f64| flip * g(th);
     let (mut a, mut b) = (0.0f64, 1.0f64);
-    let (mut ga, mut gb) = (g(a), g(b));
+    let (mut ga, mut gb) = (flip * g0, g(b));
     if gb == 0.0 {
         return 1.0;
     }
     if !(ga > 0.0 && gb < 0.0) {
-        // The interpolant disagrees with the step ends only at round-off: fall back to the end.
+        // The interpolant disagrees with the step ends only at round-off: fall back to an end.
         return if ga <= 0.0 { 0.0 } else { 1.0 };
     }
     let mut side = 0i8;
@@ -219,5 +228,17 @@ mod tests {
         let level = -0.5;
         let th = locate_crossing(&interp, level);
         assert!((z(th) - level).abs() < 1e-14, "θ = {th}");
+    }
+
+    #[test]
+    fn bracketed_root_finds_rising_and_falling_roots_and_falls_back_to_an_end() {
+        let falling = bracketed_root(|t| 0.3 - t * t);
+        assert!((falling - 0.3f64.sqrt()).abs() < 1e-15, "{falling}");
+        let rising = bracketed_root(|t| (t - 0.7).powi(3));
+        assert!((rising - 0.7).abs() < 1e-5, "{rising}");
+        assert!((bracketed_root(|t| t - 0.25) - 0.25).abs() < 1e-15);
+        // No sign change: an end, never NaN.
+        assert_eq!(bracketed_root(|t| 1.0 + t), 1.0);
+        assert_eq!(bracketed_root(|_| 0.0), 1.0);
     }
 }

@@ -641,6 +641,20 @@ fn rows() -> Vec<Row> {
             UNIT,
         ),
         row(
+            "integrator-pi-beta",
+            "integrator.pi_beta",
+            vec![set("integrator", "pi_beta", "0.3")],
+            "0.3",
+            "0 <= value <= 0.2",
+        ),
+        row(
+            "integrator-kink-step",
+            "integrator.kink_step_s",
+            vec![set("integrator", "kink_step_s", "0.0")],
+            "0",
+            POS,
+        ),
+        row(
             "integrator-max-steps",
             "integrator.max_steps",
             vec![set("integrator", "max_steps", "0")],

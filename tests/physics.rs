@@ -510,6 +510,41 @@ fn transverse_added_mass_gives_a_destabilising_munk_moment() {
     assert!((alpha(&o.final_state) - alpha(&y0)).abs() < 1e-3);
 }
 
+/// Worst relative drift error over the paper depths, against `reference`, of DP5(4) with
+/// `settings` on the issue member with its entry speed perturbed at round-off level (k = 0..n):
+/// the step sequence of a tumbling body changes with the last bits, so one run can be lucky.
+fn worst_drift_error(settings: &IntegratorSettings, reference: &[f64], n: usize) -> f64 {
+    let dynamics = fixtures::d0_dynamics();
+    let mut worst = 0.0f64;
+    for k in 0..n {
+        let mut y0 = fixtures::reference_initial_state(1.0, 0.0);
+        y0[5] *= 1.0 + 1e-14 * k as f64;
+        let d = drifts(&run(&dynamics, y0, &PAPER_DEPTHS_M, settings));
+        for (a, b) in d.iter().zip(reference) {
+            worst = worst.max(((a - b) / b).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn crossing_the_broadside_kink_with_a_short_step_makes_the_error_follow_the_tolerance() {
+    // A step straddling α = π/2, where C_l grows like (α − π/2)^0.7, fools the embedded error
+    // estimate (regression: ~3e-4 m/s of velocity error per crossing at rtol 1e-8, drift errors
+    // up to 1.6e-5 that a 10× tighter tolerance did not cure). With the kink crossed by one short
+    // step the error is well inside the issue's 1e-5 and shrinks with the tolerance.
+    let dynamics = fixtures::d0_dynamics();
+    let y0 = fixtures::reference_initial_state(1.0, 0.0);
+    let converged = drifts(&run(&dynamics, y0, &PAPER_DEPTHS_M, &rk4(1e-5)));
+    let at_default = worst_drift_error(&IntegratorSettings::default(), &converged, 6);
+    let tighter = worst_drift_error(&dp(1e-9), &converged, 6);
+    assert!(at_default < 3e-6, "default settings: {at_default:e}");
+    assert!(
+        tighter < at_default / 3.0,
+        "1e-9: {tighter:e} vs 1e-8: {at_default:e}"
+    );
+}
+
 #[test]
 fn default_adaptive_integrator_is_within_1e5_of_converged_rk4_on_the_issue_member() {
     // Issue 8's accuracy target: the D0 trajectory V = 300 m/s, σ = 0.2, s = 1 to 250 m with the
@@ -529,4 +564,35 @@ fn default_adaptive_integrator_is_within_1e5_of_converged_rk4_on_the_issue_membe
             "H = {h}: default {d} vs converged {c}"
         );
     }
+}
+
+#[test]
+fn the_broadside_function_changes_sign_exactly_at_alpha_pi_over_2() {
+    let dynamics = fixtures::d0_dynamics();
+    let q = nalgebra::UnitQuaternion::identity(); // e = +x
+    let at = |alpha: f64| {
+        // Motion at angle α from the axis, in the x-z plane.
+        let v = Vector3::new(alpha.cos(), 0.0, -alpha.sin()) * 100.0;
+        let y = make_state(Vector3::new(0.0, 0.0, -5.0), v, q, Vector3::zeros());
+        dynamics
+            .broadside_function(&y)
+            .expect("paper coefficients have the kink")
+    };
+    assert!(at(0.3) > 0.0 && at(1.5) > 0.0);
+    assert!(at(1.65) < 0.0 && at(3.0) < 0.0);
+    assert!(at(std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    // Constant coefficients have no kink.
+    let constant = Dynamics::new(
+        &mk84(),
+        &ModelSwitches {
+            coefficients: CoefficientModel::Constant {
+                cd: 0.3,
+                cl: 0.0,
+                cm: 0.0,
+            },
+            ..Default::default()
+        },
+    );
+    let y = fixtures::reference_initial_state(1.0, 0.0);
+    assert_eq!(constant.broadside_function(&y), None);
 }

@@ -12,6 +12,7 @@ use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use super::coefficients::{
     paper_coefficients_with_trig, CoefficientModel, CoefficientParams, Coefficients,
 };
+use super::fastmath::angle_from_sin_cos;
 use super::{AttackAngleConvention, BodyLength, ModelSwitches, OmegaMode, ReferenceArea};
 use crate::body::BodySpec;
 
@@ -103,8 +104,9 @@ pub fn normalise_quaternion(y: &mut State) {
         + y[QUAT + 3] * y[QUAT + 3])
         .sqrt();
     if n > 0.0 && n.is_finite() {
+        let inv = 1.0 / n;
         for v in &mut y[QUAT..QUAT + 4] {
-            *v /= n;
+            *v *= inv;
         }
     }
 }
@@ -136,6 +138,10 @@ pub struct Diagnostics {
 #[derive(Debug, Clone)]
 pub struct Dynamics {
     mass_kg: f64,
+    /// 1/m, 1/J1, 1/J2: the right-hand side multiplies rather than divides.
+    inv_mass_kg: f64,
+    inv_j1: f64,
+    inv_j2: f64,
     /// (ρΠ − m) g: net vertical force of buoyancy and gravity (N).
     net_weight_n: f64,
     /// ρΠg (N), the buoyancy magnitude for the buoyancy torque.
@@ -177,13 +183,18 @@ impl Dynamics {
         let buoyancy_n = rho * body.volume_m3 * g;
         let reynolds_per_speed =
             length(switches.reynolds_length) / switches.kinematic_viscosity_m2ps;
+        let j1 = body.axial_inertia();
+        let j2 = body.transverse_inertia() + switches.added_pitch_inertia_kgm2;
         Dynamics {
             mass_kg: body.mass_kg,
+            inv_mass_kg: 1.0 / body.mass_kg,
+            inv_j1: 1.0 / j1,
+            inv_j2: 1.0 / j2,
             net_weight_n: buoyancy_n - body.mass_kg * g,
             buoyancy_n,
             cm_cv_offset_m: body.cm_cv_offset_m,
-            j1: body.axial_inertia(),
-            j2: body.transverse_inertia() + switches.added_pitch_inertia_kgm2,
+            j1,
+            j2,
             half_rho_area: 0.5 * rho * area,
             torque_arm_m: length(switches.torque_arm),
             body_length_m: body.length_m,
@@ -228,6 +239,20 @@ impl Dynamics {
         (self.water_velocity - velocity(y)).norm()
     }
 
+    /// e · (u − V_w): zero where the body is broadside to its motion through the water (α = π/2),
+    /// where the paper's coefficient law switches branch (C_l's (α − π/2)^0.7, C_m's factor), so
+    /// the right-hand side has a kink there. `None` when that law is not in use.
+    #[inline]
+    pub fn broadside_function(&self, y: &State) -> Option<f64> {
+        if !self.switches.hydrodynamic_forces
+            || !matches!(self.switches.coefficients, CoefficientModel::Paper)
+        {
+            return None;
+        }
+        let e = rotation_matrix(y).column(0).into_owned();
+        Some(e.dot(&(velocity(y) - self.water_velocity)))
+    }
+
     /// Forces, torques and coefficients at a state.
     #[inline]
     pub fn diagnostics(&self, y: &State) -> Diagnostics {
@@ -268,12 +293,12 @@ impl Dynamics {
             };
         }
         // û: direction of the body's motion through the water.
-        let u_hat = -v_r / speed;
+        let u_hat = v_r * (-1.0 / speed);
         let cos_a = e.dot(&u_hat).clamp(-1.0, 1.0);
         let cross = u_hat.cross(&e);
         let sin_a = cross.norm();
-        // atan2 keeps full precision near nose-first and tail-first, where acos loses it.
-        let alpha_geom = sin_a.atan2(cos_a);
+        // An atan2 keeps full precision near nose-first and tail-first, where acos loses it.
+        let alpha_geom = angle_from_sin_cos(sin_a, cos_a);
         // (α, cos α) of the coefficient law (A1); sin α is the same for both conventions.
         let (alpha, cos_alpha) = match self.switches.attack_angle_convention {
             AttackAngleConvention::NoseFirstZero => (alpha_geom, cos_a),
@@ -308,10 +333,11 @@ impl Dynamics {
         let (lift_n, hydro_torque_nm) = if sin_a < self.switches.lift_direction_threshold {
             (zero, zero)
         } else {
+            let inv_sin_a = 1.0 / sin_a;
             // n_l: component of e perpendicular to û, on the nose side.
-            let n_l = (e - cos_a * u_hat) / sin_a;
+            let n_l = (e - cos_a * u_hat) * inv_sin_a;
             // n_m = unit(û × e): positive C_m turns e away from û (broadside-stable, s_M = +1).
-            let n_m = cross / sin_a;
+            let n_m = cross * inv_sin_a;
             let q_dyn = dyn_pressure_area * speed; // ½ρAU²
             (
                 q_dyn * c.cl * n_l,
@@ -345,7 +371,7 @@ impl Dynamics {
         // with M = diag(m + m_a1, m + m_a2, m + m_a2), and the Munk moment −u_b × (M u_b) joins
         // the torque. Without it (D0) this is m du/dt = F exactly.
         let (accel, munk_b) = match self.added_mass {
-            None => (force / self.mass_kg, None),
+            None => (force * self.inv_mass_kg, None),
             Some((ma1, ma2)) => {
                 let u_b = rot.tr_mul(&(velocity(y) - self.water_velocity));
                 let f_b = rot.tr_mul(&force);
@@ -371,9 +397,9 @@ impl Dynamics {
             Vector3::zeros()
         };
         let dw = Vector3::new(
-            (torque_b.x - gyro.x) / self.j1,
-            (torque_b.y - gyro.y) / self.j2,
-            (torque_b.z - gyro.z) / self.j2,
+            (torque_b.x - gyro.x) * self.inv_j1,
+            (torque_b.y - gyro.y) * self.inv_j2,
+            (torque_b.z - gyro.z) * self.inv_j2,
         );
         [
             y[VEL],

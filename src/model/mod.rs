@@ -6,6 +6,7 @@
 pub mod coefficients;
 pub mod dynamics;
 pub mod entry;
+pub mod fastmath;
 
 use serde::{Deserialize, Serialize};
 

@@ -152,6 +152,21 @@ pub struct McapOutput {
     /// Target uncompressed chunk size (bytes).
     #[serde(default = "d_chunk")]
     pub chunk_size_bytes: u64,
+    /// zstd level of the chunks when `compression = "zstd"` ([`MCAP_ZSTD_LEVELS`]; negative
+    /// levels are zstd's fast levels, 0 is zstd's default level 3).
+    #[serde(default = "d_zstd_level")]
+    pub zstd_level: i32,
+}
+
+/// Allowed `outputs.mcap.zstd_level` values: zstd's fast levels down to -7 (beyond that the
+/// ratio falls off faster than the time) up to its highest non-"ultra" level.
+pub const MCAP_ZSTD_LEVELS: std::ops::RangeInclusive<i32> = -7..=19;
+
+/// Default `outputs.mcap.zstd_level`, see docs/mcap.md.
+pub const DEFAULT_MCAP_ZSTD_LEVEL: i32 = 1;
+
+fn d_zstd_level() -> i32 {
+    DEFAULT_MCAP_ZSTD_LEVEL
 }
 
 fn de_member_selection<'de, D: serde::Deserializer<'de>>(
@@ -369,6 +384,23 @@ impl Checker<'_> {
             message: message.into(),
         }
     }
+    fn int_range(
+        &self,
+        key: &str,
+        v: i64,
+        allowed: std::ops::RangeInclusive<i64>,
+    ) -> Result<(), ConfigError> {
+        if allowed.contains(&v) {
+            Ok(())
+        } else {
+            Err(ConfigError::OutOfRange {
+                file: self.file.to_string(),
+                key: key.to_string(),
+                value: v.to_string(),
+                allowed: format!("an integer in [{}, {}]", allowed.start(), allowed.end()),
+            })
+        }
+    }
     fn count(&self, key: &str, v: u64, min: u64, max: u64) -> Result<(), ConfigError> {
         if v >= min && v <= max {
             Ok(())
@@ -516,6 +548,11 @@ impl Pipeline {
             mc.chunk_size_bytes,
             1024,
             1 << 30,
+        )?;
+        c.int_range(
+            "outputs.mcap.zstd_level",
+            mc.zstd_level as i64,
+            *MCAP_ZSTD_LEVELS.start() as i64..=*MCAP_ZSTD_LEVELS.end() as i64,
         )?;
 
         let sources: Vec<(CaseConfig, Vec<(String, f64)>)> = match expanded {

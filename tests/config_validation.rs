@@ -861,6 +861,13 @@ fn rows() -> Vec<Row> {
             "an integer in [1024, 1073741824]",
         ),
         row(
+            "mcap-zstd-level",
+            "outputs.mcap.zstd_level",
+            vec![set("outputs.mcap", "zstd_level", "20")],
+            "20",
+            "an integer in [-7, 19]",
+        ),
+        row(
             "mcap-compression",
             "outputs.mcap.compression",
             vec![set("outputs.mcap", "compression", "\"gzip\"")],

@@ -81,6 +81,7 @@ const KEYS: &[&str] = &[
     "members",
     "decimation",
     "chunk_size_bytes",
+    "zstd_level",
     "compression",
     "enabled",
     "bogus_key",

@@ -21,11 +21,11 @@
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
-use std::io::{Seek, Write};
-use std::path::{Path, PathBuf};
+use std::io::Write;
+use std::path::Path;
 
 use ::mcap::records::{MessageHeader, Metadata};
-use ::mcap::{Attachment, Compression, McapError, WriteOptions, Writer};
+use ::mcap::Attachment;
 use foxglove::messages as fg;
 use foxglove::Encode;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -33,6 +33,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::atomic::AtomicFile;
+use super::mcap_writer::{ChunkCompression, McapWriteOptions, McapWriter};
 use super::proto;
 use super::SinkError;
 use crate::config::{McapCompression, Pipeline, Sampling};
@@ -55,9 +56,6 @@ pub const WORLD_FRAME: &str = "world";
 /// About this many `/scene` updates per member (the wake line grows at this rate; the body
 /// itself follows `/tf` at full rate).
 pub const WAKE_UPDATES: usize = 32;
-
-/// zstd level of the chunks (see [`write_case`]).
-pub const ZSTD_LEVEL: u32 = 1;
 
 const NS_PER_S: u64 = 1_000_000_000;
 const PROTOBUF: &str = "protobuf";
@@ -143,17 +141,6 @@ pub struct CaseInput<'a> {
     pub case: &'a CaseResult,
 }
 
-fn mcap_err(path: &Path, e: McapError) -> SinkError {
-    match e {
-        McapError::Io(io) => SinkError::io(path, io),
-        other => SinkError::format("mcap", format!("{}: {other}", path.display())),
-    }
-}
-
-fn encode_err(path: &Path, e: prost::EncodeError) -> SinkError {
-    SinkError::format("mcap", format!("{}: {e}", path.display()))
-}
-
 /// Channel ids.
 #[derive(Debug, Clone, Copy)]
 struct Channels {
@@ -165,22 +152,16 @@ struct Channels {
     crossings: u16,
 }
 
-/// The writer with a reused encode buffer, per-channel sequence numbers and a message count.
-struct Out<W: Write + Seek> {
-    writer: Writer<W>,
-    buf: Vec<u8>,
+/// The writer with per-channel sequence numbers.
+struct Out<W: Write> {
+    writer: McapWriter<W>,
     /// Next sequence number, indexed by channel id.
     seq: Vec<u32>,
-    messages: u64,
-    path: PathBuf,
 }
 
-impl<W: Write + Seek> Out<W> {
-    /// Encode `msg` into the reused buffer and write it with log time = publish time = `ns`.
+impl<W: Write> Out<W> {
+    /// Write `msg` (encoded straight into the open chunk) with log time = publish time = `ns`.
     fn put(&mut self, channel: u16, ns: u64, msg: &impl prost::Message) -> Result<(), SinkError> {
-        self.buf.clear();
-        msg.encode(&mut self.buf)
-            .map_err(|e| encode_err(&self.path, e))?;
         let c = channel as usize;
         if self.seq.len() <= c {
             self.seq.resize(c + 1, 0);
@@ -192,11 +173,7 @@ impl<W: Write + Seek> Out<W> {
             publish_time: ns,
         };
         self.seq[c] = self.seq[c].wrapping_add(1);
-        self.writer
-            .write_to_known_channel(&header, &self.buf)
-            .map_err(|e| mcap_err(&self.path, e))?;
-        self.messages += 1;
-        Ok(())
+        self.writer.write_message(&header, msg)
     }
 }
 
@@ -744,38 +721,25 @@ fn fg_schema(schema: Option<foxglove::Schema>) -> foxglove::Schema {
 
 /// Write one case's MCAP file to `w` (`path` names it in errors). Returns the writer, finished
 /// (summary written), and the number of messages.
-pub fn write_case<W: Write + Seek>(
-    w: W,
-    path: &Path,
-    input: &CaseInput,
-) -> Result<(W, u64), SinkError> {
+pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, u64), SinkError> {
     let pl = input.pipeline;
     let cfg = &pl.file.outputs.mcap;
-    // zstd level 1: trajectory doubles gain little from higher levels, which cost several
-    // times the integration itself at full rate; lz4 keeps its default level.
-    let (compression, level) = match cfg.compression {
-        McapCompression::Zstd => (Some(Compression::Zstd), ZSTD_LEVEL),
-        McapCompression::Lz4 => (Some(Compression::Lz4), 0),
-        McapCompression::None => (None, 0),
+    // zstd at `outputs.mcap.zstd_level` (see docs/mcap.md for the choice of the default); lz4
+    // at its fast default level.
+    let compression = match cfg.compression {
+        McapCompression::Zstd => ChunkCompression::Zstd {
+            level: cfg.zstd_level,
+        },
+        McapCompression::Lz4 => ChunkCompression::Lz4,
+        McapCompression::None => ChunkCompression::None,
     };
-    let err = |e| mcap_err(path, e);
-    let writer = WriteOptions::new()
+    let writer = McapWriteOptions::new()
         .compression(compression)
-        .compression_level(level)
-        .compression_threads(0)
-        .chunk_size(Some(cfg.chunk_size_bytes))
-        .emit_statistics(true)
-        .emit_message_indexes(true)
-        .emit_chunk_indexes(true)
-        .emit_summary_offsets(true)
-        .create(w)
-        .map_err(err)?;
+        .chunk_size(cfg.chunk_size_bytes)
+        .create(w, path)?;
     let mut out = Out {
         writer,
-        buf: Vec::with_capacity(1024),
         seq: Vec::new(),
-        messages: 0,
-        path: path.to_path_buf(),
     };
 
     let case_name = input.case.case.name.as_str();
@@ -783,58 +747,37 @@ pub fn write_case<W: Write + Seek>(
 
     // Metadata and the attachment first: written later they would close the open chunk.
     for m in metadata_records(input, &tracks) {
-        out.writer.write_metadata(&m).map_err(err)?;
+        out.writer.write_metadata(&m)?;
     }
-    out.writer
-        .attach(&Attachment {
-            log_time: SIM_EPOCH_UNIX_NS,
-            create_time: SIM_EPOCH_UNIX_NS,
-            name: crate::output::PIPELINE_FILE.to_string(),
-            media_type: "application/toml".into(),
-            data: std::borrow::Cow::Borrowed(pl.source_toml.as_bytes()),
-        })
-        .map_err(err)?;
+    out.writer.attach(&Attachment {
+        log_time: SIM_EPOCH_UNIX_NS,
+        create_time: SIM_EPOCH_UNIX_NS,
+        name: crate::output::PIPELINE_FILE.to_string(),
+        media_type: "application/toml".into(),
+        data: std::borrow::Cow::Borrowed(pl.source_toml.as_bytes()),
+    })?;
 
     let fds = proto::FILE_DESCRIPTOR_SET;
     let w = &mut out.writer;
-    let s_run = w
-        .add_schema(proto::RUN_INFO_SCHEMA, PROTOBUF, fds)
-        .map_err(err)?;
-    let s_state = w
-        .add_schema(proto::BODY_STATE_SCHEMA, PROTOBUF, fds)
-        .map_err(err)?;
-    let s_cross = w
-        .add_schema(proto::DEPTH_CROSSING_SCHEMA, PROTOBUF, fds)
-        .map_err(err)?;
+    let s_run = w.add_schema(proto::RUN_INFO_SCHEMA, PROTOBUF, fds)?;
+    let s_state = w.add_schema(proto::BODY_STATE_SCHEMA, PROTOBUF, fds)?;
+    let s_cross = w.add_schema(proto::DEPTH_CROSSING_SCHEMA, PROTOBUF, fds)?;
     let mut fg_ids = Vec::new();
     for schema in [
         fg_schema(fg::FrameTransform::get_schema()),
         fg_schema(fg::SceneUpdate::get_schema()),
         fg_schema(fg::Log::get_schema()),
     ] {
-        fg_ids.push(
-            w.add_schema(&schema.name, &schema.encoding, &schema.data)
-                .map_err(err)?,
-        );
+        fg_ids.push(w.add_schema(&schema.name, &schema.encoding, &schema.data)?);
     }
     let none = BTreeMap::new();
     let ch = Channels {
-        run: w.add_channel(s_run, "/run", PROTOBUF, &none).map_err(err)?,
-        tf: w
-            .add_channel(fg_ids[0], "/tf", PROTOBUF, &none)
-            .map_err(err)?,
-        body_state: w
-            .add_channel(s_state, "/body_state", PROTOBUF, &none)
-            .map_err(err)?,
-        scene: w
-            .add_channel(fg_ids[1], "/scene", PROTOBUF, &none)
-            .map_err(err)?,
-        events: w
-            .add_channel(fg_ids[2], "/events", PROTOBUF, &none)
-            .map_err(err)?,
-        crossings: w
-            .add_channel(s_cross, "/crossings", PROTOBUF, &none)
-            .map_err(err)?,
+        run: w.add_channel(s_run, "/run", PROTOBUF, &none)?,
+        tf: w.add_channel(fg_ids[0], "/tf", PROTOBUF, &none)?,
+        body_state: w.add_channel(s_state, "/body_state", PROTOBUF, &none)?,
+        scene: w.add_channel(fg_ids[1], "/scene", PROTOBUF, &none)?,
+        events: w.add_channel(fg_ids[2], "/events", PROTOBUF, &none)?,
+        crossings: w.add_channel(s_cross, "/crossings", PROTOBUF, &none)?,
     };
 
     let info = run_info(input, &tracks);
@@ -987,16 +930,15 @@ pub fn write_case<W: Write + Seek>(
         }
     }
 
-    out.writer.finish().map_err(err)?;
-    let messages = out.messages;
-    Ok((out.writer.into_inner(), messages))
+    let (w, stats) = out.writer.finish()?;
+    Ok((w, stats.message_count))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::pipeline::{run, RunOptions};
-    use std::io::{self, Cursor, SeekFrom};
+    use std::io::{self, Cursor, Seek, SeekFrom};
 
     fn smoke() -> (Pipeline, RunResult) {
         let p = Pipeline::from_path(

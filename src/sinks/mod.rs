@@ -5,6 +5,7 @@ pub mod atomic;
 pub mod clearance;
 pub mod clearance_figures;
 pub mod mcap;
+pub mod mcap_writer;
 pub mod parquet;
 pub mod proto;
 pub mod summary;

@@ -2,7 +2,9 @@
 //!
 //! `cargo run --profile test --example mcap_throughput -- [PIPELINE] [--out DIR] [--threads N]`
 //! prints integration and sink wall times, their ratio, and messages/s and MB/s written. The
-//! issue's budget: the sink at full rate costs at most as much time again as integration.
+//! issue's budget: the sink at full rate costs at most as much time again as integration. On
+//! Linux it also prints the process CPU time of both phases (less sensitive than wall time to
+//! other load on the machine).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -10,6 +12,17 @@ use std::time::Instant;
 use wavestrike::config::Pipeline;
 use wavestrike::pipeline::{run, RunOptions};
 use wavestrike::sinks::mcap;
+
+/// CPU time (user + system, all threads) of this process in seconds, where /proc says it.
+fn cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which is in parentheses and may hold spaces).
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of stat(5), in clock ticks (USER_HZ = 100 on Linux).
+    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+    Some(ticks as f64 / 100.0)
+}
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
@@ -29,6 +42,7 @@ fn main() -> anyhow::Result<()> {
     };
     let tmp = tempfile::tempdir()?;
     let root = out.unwrap_or_else(|| tmp.path().to_path_buf());
+    let c0 = cpu_s();
     let t0 = Instant::now();
     let result = run(
         &pipeline,
@@ -39,9 +53,11 @@ fn main() -> anyhow::Result<()> {
     )?;
     let total_run = t0.elapsed().as_secs_f64();
     let integration = result.timings.integration_s;
+    let c1 = cpu_s();
     let t1 = Instant::now();
     let files = mcap::write_run(&root, &pipeline, &result)?;
     let sink = t1.elapsed().as_secs_f64();
+    let c2 = cpu_s();
     let messages: u64 = files.iter().map(|f| f.messages).sum();
     let bytes: u64 = files.iter().map(|f| f.bytes).sum();
     let samples: u64 = result
@@ -68,5 +84,13 @@ fn main() -> anyhow::Result<()> {
         messages as f64 / sink,
         bytes as f64 / 1e6 / sink
     );
+    if let (Some(c0), Some(c1), Some(c2)) = (c0, c1, c2) {
+        println!(
+            "cpu time: run {:.2} s, mcap sink {:.2} s = {:.2} x run",
+            c1 - c0,
+            c2 - c1,
+            (c2 - c1) / (c1 - c0)
+        );
+    }
     Ok(())
 }

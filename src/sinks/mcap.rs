@@ -1020,6 +1020,38 @@ mod tests {
     }
 
     #[test]
+    fn the_outputs_mcap_metadata_records_the_zstd_level_and_chunks_use_it() {
+        let (mut p, r) = smoke();
+        p.file.outputs.mcap.zstd_level = 3;
+        let dynamics = Dynamics::new(&p.body, &p.file.model);
+        let input = CaseInput {
+            pipeline: &p,
+            dynamics: &dynamics,
+            shard: r.shard,
+            case_index: 0,
+            case: &r.cases[0],
+        };
+        let path = Path::new("mcap/quadrature.test.mcap");
+        let (bytes, messages) = write_case(Vec::new(), path, &input).unwrap();
+        let summary = ::mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert_eq!(summary.stats.as_ref().unwrap().message_count, messages);
+        assert!(summary
+            .chunk_indexes
+            .iter()
+            .all(|c| c.compression == "zstd"));
+        let outputs = summary
+            .metadata_indexes
+            .iter()
+            .find(|m| m.name == "outputs.mcap")
+            .expect("an outputs.mcap metadata record");
+        let m = ::mcap::read::metadata(&bytes, outputs).unwrap();
+        assert_eq!(m.metadata["zstd_level"], "3");
+        assert_eq!(m.metadata["compression"], "zstd");
+        let read = ::mcap::MessageStream::new(&bytes).unwrap().count() as u64;
+        assert_eq!(read, messages);
+    }
+
+    #[test]
     fn an_uncreatable_directory_is_a_sink_error_and_leaves_no_file() {
         let (p, r) = smoke();
         let dir = tempfile::tempdir().unwrap();

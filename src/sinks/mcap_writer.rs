@@ -41,8 +41,8 @@ const SINK: &str = "mcap";
 
 /// Default target size of a chunk's uncompressed records (bytes).
 pub const DEFAULT_CHUNK_SIZE_BYTES: u64 = 4 * 1024 * 1024;
-/// Default zstd level of [`ChunkCompression::Zstd`].
-pub const DEFAULT_ZSTD_LEVEL: i32 = 1;
+/// Default zstd level of [`ChunkCompression::Zstd`]: the default of `outputs.mcap.zstd_level`.
+pub const DEFAULT_ZSTD_LEVEL: i32 = crate::config::DEFAULT_MCAP_ZSTD_LEVEL;
 /// lz4 frame compression level (0 = lz4's fast default, as the `mcap` crate uses).
 const LZ4_LEVEL: u32 = 0;
 
@@ -1189,7 +1189,7 @@ mod tests {
     #[test]
     fn options_have_the_documented_defaults() {
         let o = McapWriteOptions::new();
-        assert_eq!(o.compression, ChunkCompression::Zstd { level: 1 });
+        assert_eq!(o.compression, ChunkCompression::Zstd { level: -5 });
         assert_eq!(o.chunk_size_bytes, 4 * 1024 * 1024);
         assert_eq!(o.profile, "");
         assert_eq!(o.library, mcap::LIBRARY_IDENTIFIER);

@@ -245,8 +245,9 @@ impl<W: Write> McapWriter<W> {
             compression: opts.compression,
             chunk_size,
             zstd,
-            // Room for a full chunk and the message that crosses its size.
-            chunk: Vec::with_capacity(chunk_size.saturating_add(64 * 1024)),
+            // Room for a full chunk and the message that crosses its size (huge chunk sizes
+            // grow the buffer as needed instead).
+            chunk: Vec::with_capacity(chunk_size.min(64 << 20) + 64 * 1024),
             chunk_bounds: None,
             chunk_entries: Vec::new(),
             packed: Vec::new(),

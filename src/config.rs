@@ -163,9 +163,9 @@ pub struct McapOutput {
 pub const MCAP_ZSTD_LEVELS: std::ops::RangeInclusive<i32> = -7..=19;
 
 /// Default `outputs.mcap.zstd_level`: zstd's fast level 5. Measured on the paper run (2 cores),
-/// the full-rate sink costs ×1.4 the integration at level 1 (256 MB), ×1.05 at -3 (281 MB),
-/// ×1.0 at -5 (308 MB) and ×0.65 uncompressed (431 MB): below -5 the files grow faster than the
-/// time falls. See docs/mcap.md.
+/// the full-rate sink costs ×1.35–1.6 the integration at level 1 (256 MB), ×1.05–1.2 at -3
+/// (281 MB), ×0.95–1.05 at -5 (308 MB) and ×0.6–0.7 uncompressed (431 MB): below -5 the files
+/// grow faster than the time falls. See docs/mcap.md.
 pub const DEFAULT_MCAP_ZSTD_LEVEL: i32 = -5;
 
 fn d_zstd_level() -> i32 {

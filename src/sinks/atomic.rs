@@ -83,7 +83,8 @@ impl Write for AtomicFile {
     }
 }
 
-/// Seeking (flushes the buffer first): the MCAP writer seeks back to fill in chunk lengths.
+/// Seeking (flushes the buffer first), for writers that seek back; the MCAP sink's own writer
+/// (`mcap_writer`) only appends.
 impl Seek for AtomicFile {
     fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
         self.writer

@@ -152,6 +152,24 @@ pub struct McapOutput {
     /// Target uncompressed chunk size (bytes).
     #[serde(default = "d_chunk")]
     pub chunk_size_bytes: u64,
+    /// zstd level of the chunks when `compression = "zstd"` ([`MCAP_ZSTD_LEVELS`]; negative
+    /// levels are zstd's fast levels, 0 is zstd's default level 3).
+    #[serde(default = "d_zstd_level")]
+    pub zstd_level: i32,
+}
+
+/// Allowed `outputs.mcap.zstd_level` values: zstd's fast levels down to -7 (beyond that the
+/// ratio falls off faster than the time) up to its highest non-"ultra" level.
+pub const MCAP_ZSTD_LEVELS: std::ops::RangeInclusive<i32> = -7..=19;
+
+/// Default `outputs.mcap.zstd_level`: zstd's fast level 5. Measured on the paper run (2 cores),
+/// the full-rate sink costs ×1.35–1.6 the integration at level 1 (256 MB), ×1.05–1.2 at -3
+/// (281 MB), ×0.95–1.05 at -5 (308 MB) and ×0.6–0.7 uncompressed (431 MB): below -5 the files
+/// grow faster than the time falls. See docs/mcap.md.
+pub const DEFAULT_MCAP_ZSTD_LEVEL: i32 = -5;
+
+fn d_zstd_level() -> i32 {
+    DEFAULT_MCAP_ZSTD_LEVEL
 }
 
 fn de_member_selection<'de, D: serde::Deserializer<'de>>(
@@ -369,6 +387,23 @@ impl Checker<'_> {
             message: message.into(),
         }
     }
+    fn int_range(
+        &self,
+        key: &str,
+        v: i64,
+        allowed: std::ops::RangeInclusive<i64>,
+    ) -> Result<(), ConfigError> {
+        if allowed.contains(&v) {
+            Ok(())
+        } else {
+            Err(ConfigError::OutOfRange {
+                file: self.file.to_string(),
+                key: key.to_string(),
+                value: v.to_string(),
+                allowed: format!("an integer in [{}, {}]", allowed.start(), allowed.end()),
+            })
+        }
+    }
     fn count(&self, key: &str, v: u64, min: u64, max: u64) -> Result<(), ConfigError> {
         if v >= min && v <= max {
             Ok(())
@@ -516,6 +551,11 @@ impl Pipeline {
             mc.chunk_size_bytes,
             1024,
             1 << 30,
+        )?;
+        c.int_range(
+            "outputs.mcap.zstd_level",
+            mc.zstd_level as i64,
+            *MCAP_ZSTD_LEVELS.start() as i64..=*MCAP_ZSTD_LEVELS.end() as i64,
         )?;
 
         let sources: Vec<(CaseConfig, Vec<(String, f64)>)> = match expanded {

@@ -5,8 +5,6 @@
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use super::fastmath::{pow_positive, sin_0_2pi};
-
 /// Constants of the paper's eq 8 (C_d).
 pub const CD_BASE: f64 = 0.02;
 pub const CD_BROADSIDE: f64 = 0.35;
@@ -77,12 +75,12 @@ pub fn theta(alpha: f64, p: f64) -> f64 {
 
 /// θ1 of eq 12 (α ≤ π/2).
 pub fn theta1(alpha: f64) -> f64 {
-    PI * pow_positive((2.0 * alpha / PI).max(0.0), THETA1_EXPONENT)
+    PI * (2.0 * alpha / PI).max(0.0).powf(THETA1_EXPONENT)
 }
 
 /// θ2 of eq 12 (α > π/2).
 pub fn theta2(alpha: f64) -> f64 {
-    2.0 * PI * pow_positive((2.0 * alpha / PI - 1.0).max(0.0), THETA2_EXPONENT)
+    2.0 * PI * (2.0 * alpha / PI - 1.0).max(0.0).powf(THETA2_EXPONENT)
 }
 
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
@@ -102,7 +100,7 @@ pub fn paper_coefficients_with_trig(
     omega: f64,
     p: &CoefficientParams,
 ) -> Coefficients {
-    let q_r_02 = pow_positive(q_r, REYNOLDS_EXPONENT);
+    let q_r_02 = q_r.powf(REYNOLDS_EXPONENT);
     let sin_2a = 2.0 * sin_a * cos_a;
     let omega_term = if omega != 0.0 {
         CD_OMEGA * omega * theta(alpha, p.theta_exponent).sin()
@@ -112,7 +110,7 @@ pub fn paper_coefficients_with_trig(
     let d = alpha - FRAC_PI_2;
     let cd = CD_BASE + CD_BROADSIDE * (-CD_BROADSIDE_WIDTH * d * d).exp() * q_r_02 + omega_term;
     let (cl, cm) = if alpha <= FRAC_PI_2 {
-        let cl = CL_NOSE * sin_0_2pi(theta1(alpha)) * q_r_02;
+        let cl = CL_NOSE * theta1(alpha).sin() * q_r_02;
         // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
         let re_factor = if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
             1.0 / q_r_02
@@ -122,7 +120,7 @@ pub fn paper_coefficients_with_trig(
         (cl, CM_NOSE * sin_2a * re_factor * p.k_cm)
     } else {
         let t2 = theta2(alpha);
-        let mut cl = CL_TAIL * sin_0_2pi(t2);
+        let mut cl = CL_TAIL * t2.sin();
         if omega != 0.0 {
             cl -= CL_TAIL_OMEGA
                 * omega

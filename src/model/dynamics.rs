@@ -12,7 +12,6 @@ use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use super::coefficients::{
     paper_coefficients_with_trig, CoefficientModel, CoefficientParams, Coefficients,
 };
-use super::fastmath::angle_from_sin_cos;
 use super::{AttackAngleConvention, BodyLength, ModelSwitches, OmegaMode, ReferenceArea};
 use crate::body::BodySpec;
 
@@ -297,8 +296,8 @@ impl Dynamics {
         let cos_a = e.dot(&u_hat).clamp(-1.0, 1.0);
         let cross = u_hat.cross(&e);
         let sin_a = cross.norm();
-        // An atan2 keeps full precision near nose-first and tail-first, where acos loses it.
-        let alpha_geom = angle_from_sin_cos(sin_a, cos_a);
+        // atan2 keeps full precision near nose-first and tail-first, where acos loses it.
+        let alpha_geom = sin_a.atan2(cos_a);
         // (α, cos α) of the coefficient law (A1); sin α is the same for both conventions.
         let (alpha, cos_alpha) = match self.switches.attack_angle_convention {
             AttackAngleConvention::NoseFirstZero => (alpha_geom, cos_a),

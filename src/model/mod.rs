@@ -6,7 +6,6 @@
 pub mod coefficients;
 pub mod dynamics;
 pub mod entry;
-pub mod fastmath;
 
 use serde::{Deserialize, Serialize};
 

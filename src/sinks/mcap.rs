@@ -23,13 +23,14 @@ use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 use std::io::Write;
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use ::mcap::records::{MessageHeader, Metadata};
 use ::mcap::Attachment;
 use foxglove::messages as fg;
 use foxglove::Encode;
 use nalgebra::{UnitQuaternion, Vector3};
-use rayon::prelude::*;
 use serde::Serialize;
 
 use super::atomic::AtomicFile;
@@ -95,39 +96,84 @@ pub struct McapFileStats {
     pub bytes: u64,
 }
 
-/// Write one file per case of `result` under `root` (in parallel over cases; each file's bytes
-/// depend only on the pipeline and its results). Returns the files in case order.
+/// Write one file per case of `result` under `root`, in parallel over cases; each file's bytes
+/// depend only on the pipeline and its results. Returns the files in case order, or the error of
+/// the first failing case in case order.
+///
+/// The cases are taken largest first (by recorded samples) from one shared queue, so that the
+/// files are spread evenly over the threads: with four paper cases on two threads, rayon's
+/// split halves put the two largest on one thread and left the other idle for ~15%.
 pub fn write_run(
     root: &Path,
     pipeline: &Pipeline,
     result: &RunResult,
 ) -> Result<Vec<McapFileStats>, SinkError> {
     let dynamics = Dynamics::new(&pipeline.body, &pipeline.file.model);
-    result
-        .cases
-        .par_iter()
-        .enumerate()
-        .map(|(ci, case)| {
-            let rel = case_file(&case.case.name, result.shard);
-            let path = root.join(&rel);
-            let file = AtomicFile::create(&path)?;
-            let input = CaseInput {
-                pipeline,
-                dynamics: &dynamics,
-                shard: result.shard,
-                case_index: ci,
-                case,
-            };
-            let (file, messages) = write_case(file, &path, &input)?;
-            let final_path = file.commit()?;
-            let bytes = std::fs::metadata(&final_path)
-                .map_err(|e| SinkError::io(&final_path, e))?
-                .len();
-            Ok(McapFileStats {
-                file: rel,
-                messages,
-                bytes,
-            })
+    let write_one = |ci: usize| -> Result<(String, u64, AtomicFile), SinkError> {
+        let case = &result.cases[ci];
+        let rel = case_file(&case.case.name, result.shard);
+        let path = root.join(&rel);
+        let file = AtomicFile::create(&path)?;
+        let input = CaseInput {
+            pipeline,
+            dynamics: &dynamics,
+            shard: result.shard,
+            case_index: ci,
+            case,
+        };
+        let (file, messages) = write_case(file, &path, &input)?;
+        Ok((rel, messages, file))
+    };
+    // Sync and rename on a thread of its own, so that waiting for the disk overlaps the next
+    // case's encoding and compression.
+    let commit = |(rel, messages, file): (String, u64, AtomicFile)| {
+        let final_path = file.commit()?;
+        let bytes = std::fs::metadata(&final_path)
+            .map_err(|e| SinkError::io(&final_path, e))?
+            .len();
+        Ok(McapFileStats {
+            file: rel,
+            messages,
+            bytes,
+        })
+    };
+    let samples = |ci: usize| -> usize {
+        result.cases[ci]
+            .members
+            .iter()
+            .map(|m| m.trajectory.as_ref().map_or(0, Vec::len))
+            .sum()
+    };
+    let mut order: Vec<usize> = (0..result.cases.len()).collect();
+    order.sort_by_key(|&ci| (Reverse(samples(ci)), ci));
+    let next = AtomicUsize::new(0);
+    let done: Vec<Mutex<Option<Result<McapFileStats, SinkError>>>> =
+        order.iter().map(|_| Mutex::new(None)).collect();
+    let store = |ci: usize, outcome| {
+        *done[ci].lock().unwrap_or_else(|e| e.into_inner()) = Some(outcome);
+    };
+    let workers = rayon::current_num_threads().min(order.len());
+    std::thread::scope(|committers| {
+        rayon::scope(|scope| {
+            for _ in 0..workers {
+                scope.spawn(|_| loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&ci) = order.get(k) else { break };
+                    match write_one(ci) {
+                        Ok(written) => {
+                            committers.spawn(move || store(ci, commit(written)));
+                        }
+                        Err(e) => store(ci, Err(e)),
+                    }
+                });
+            }
+        });
+    });
+    done.into_iter()
+        .map(|slot| {
+            slot.into_inner()
+                .unwrap_or_else(|e| e.into_inner())
+                .expect("every case is taken from the queue")
         })
         .collect()
 }

@@ -765,6 +765,16 @@ fn fg_schema(schema: Option<foxglove::Schema>) -> foxglove::Schema {
     schema.expect("foxglove well-known types always carry a schema")
 }
 
+/// The Header's library string: who wrote the file (our writer, with the `mcap` crate's records),
+/// for anyone debugging a file with `mcap info`.
+pub fn writer_library() -> String {
+    format!(
+        "wavestrike/{} (records: {})",
+        env!("CARGO_PKG_VERSION"),
+        ::mcap::LIBRARY_IDENTIFIER
+    )
+}
+
 /// Write one case's MCAP file to `w` (`path` names it in errors). Returns the writer, finished
 /// (summary written), and the number of messages.
 pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, u64), SinkError> {
@@ -782,6 +792,7 @@ pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, 
     let writer = McapWriteOptions::new()
         .compression(compression)
         .chunk_size(cfg.chunk_size_bytes)
+        .library(writer_library())
         .create(w, path)?;
     let mut out = Out {
         writer,
@@ -1158,5 +1169,15 @@ mod tests {
             bytes[0] == bytes[1],
             "MCAP bytes depend on the thread count"
         );
+        // The Header names this crate as the writer: magic (8 bytes), opcode, u64 length,
+        // profile (u32 length + bytes), then the library string.
+        let file = &bytes[0][0];
+        assert_eq!(file[8], ::mcap::records::op::HEADER);
+        let profile_len = u32::from_le_bytes(file[17..21].try_into().unwrap()) as usize;
+        let at = 21 + profile_len;
+        let library_len = u32::from_le_bytes(file[at..at + 4].try_into().unwrap()) as usize;
+        let library = std::str::from_utf8(&file[at + 4..at + 4 + library_len]).unwrap();
+        assert_eq!(library, writer_library());
+        assert!(library.starts_with("wavestrike/"), "{library}");
     }
 }

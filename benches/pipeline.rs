@@ -2,14 +2,16 @@
 //!
 //! The paper pipeline (4 cases × 101 members × 6 depths) with outputs off, with Parquet, with
 //! full-rate MCAP, and thread scaling from 1 to all cores. Each iteration integrates every member
-//! and computes the statistics; the output variants also write into a scratch directory.
+//! and computes the statistics; the output variants also write into a scratch directory. Last, the
+//! MCAP sink alone on the recorded trajectories (messages/s, MB/s, and its ratio to integration).
 
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use wavestrike::config::Pipeline;
 use wavestrike::output::{write_run, OutputDir};
 use wavestrike::pipeline::{run, RunOptions};
+use wavestrike::sinks::mcap;
 
 fn variant(parquet: bool, mcap: bool) -> Pipeline {
     let mut p = Pipeline::embedded_default();
@@ -56,6 +58,44 @@ fn paper_run(c: &mut Criterion) {
             })
         });
     }
+    group.finish();
+    mcap_sink(c);
+}
+
+/// Issue 4's budget: the MCAP sink alone, at full rate, on the paper run's recorded trajectories,
+/// reported as messages/s and MB/s and against the integration of the same members.
+fn mcap_sink(c: &mut Criterion) {
+    let p = variant(false, true);
+    let t0 = std::time::Instant::now();
+    let result = run(&p, &RunOptions::default()).unwrap();
+    let integration_s = t0.elapsed().as_secs_f64();
+    let scratch = tempfile::tempdir().unwrap();
+    let files = mcap::write_run(scratch.path(), &p, &result).unwrap();
+    let messages: u64 = files.iter().map(|f| f.messages).sum();
+    let bytes: u64 = files.iter().map(|f| f.bytes).sum();
+    let t0 = std::time::Instant::now();
+    mcap::write_run(scratch.path(), &p, &result).unwrap();
+    let sink_s = t0.elapsed().as_secs_f64();
+    eprintln!(
+        "MCAP sink, paper run: {} files, {messages} messages, {:.1} MB; one pass {sink_s:.3} s = x{:.2} \
+         the integration with recording ({integration_s:.3} s)",
+        files.len(),
+        bytes as f64 / 1e6,
+        sink_s / integration_s
+    );
+    let mut group = c.benchmark_group("mcap sink, paper run");
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(15))
+        .warm_up_time(Duration::from_secs(1));
+    group.throughput(Throughput::Elements(messages));
+    group.bench_function("messages", |b| {
+        b.iter(|| mcap::write_run(scratch.path(), &p, &result).unwrap().len())
+    });
+    group.throughput(Throughput::Bytes(bytes));
+    group.bench_function("bytes written", |b| {
+        b.iter(|| mcap::write_run(scratch.path(), &p, &result).unwrap().len())
+    });
     group.finish();
 }
 

@@ -1006,6 +1006,17 @@ mod tests {
         (p, r)
     }
 
+    /// The input of the run's first case.
+    fn first_case<'a>(p: &'a Pipeline, r: &'a RunResult, dynamics: &'a Dynamics) -> CaseInput<'a> {
+        CaseInput {
+            pipeline: p,
+            dynamics,
+            shard: r.shard,
+            case_index: 0,
+            case: &r.cases[0],
+        }
+    }
+
     /// A seekable sink that fails once more than `budget` bytes were written.
     struct FailAfter {
         inner: Cursor<Vec<u8>>,
@@ -1046,13 +1057,7 @@ mod tests {
     fn writer_errors_are_sink_errors_at_every_stage() {
         let (p, r) = smoke();
         let dynamics = Dynamics::new(&p.body, &p.file.model);
-        let input = CaseInput {
-            pipeline: &p,
-            dynamics: &dynamics,
-            shard: r.shard,
-            case_index: 0,
-            case: &r.cases[0],
-        };
+        let input = first_case(&p, &r, &dynamics);
         let path = Path::new("mcap/quadrature.test.mcap");
         let full = write_case(Cursor::new(Vec::new()), path, &input)
             .expect("an unlimited sink succeeds")
@@ -1081,13 +1086,7 @@ mod tests {
         let (mut p, r) = smoke();
         p.file.outputs.mcap.zstd_level = 3;
         let dynamics = Dynamics::new(&p.body, &p.file.model);
-        let input = CaseInput {
-            pipeline: &p,
-            dynamics: &dynamics,
-            shard: r.shard,
-            case_index: 0,
-            case: &r.cases[0],
-        };
+        let input = first_case(&p, &r, &dynamics);
         let path = Path::new("mcap/quadrature.test.mcap");
         let (bytes, messages) = write_case(Vec::new(), path, &input).unwrap();
         let summary = ::mcap::Summary::read(&bytes).unwrap().unwrap();

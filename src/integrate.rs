@@ -124,7 +124,7 @@ pub struct IntegratorSettings {
     /// DP5(4): cross kinks of the right-hand side (the coefficient law switches branch at
     /// broadside, α = π/2, where C_l grows like (α − π/2)^0.7) with a step of `kink_step_s`
     /// centred on the kink, located on the dense output of the trial that first crossed it, and
-    /// let the steps after it grow at most like the time since the kink. A step straddling such a
+    /// let the steps after it grow to at most twice the time since the kink. A step straddling such a
     /// kink fools the embedded error estimate (both orders err alike), and the error let through
     /// does not shrink with the tolerance. `false` = plain error control everywhere.
     #[serde(default = "d_true")]
@@ -490,6 +490,12 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
     let mut last_rejected = false;
     // Time of the last kink crossed, while the steps after it are still growing away from it.
     let mut kink_at: Option<f64> = None;
+    // The kink function at the current state (recomputed when a step is accepted).
+    let mut kink_g = if settings.land_on_kinks && settings.method == Method::Dp54 {
+        sys.kink_function(&y)
+    } else {
+        None
+    };
     // PI controller (Gustafsson; Hairer & Wanner II.4): exponents on this and the last error.
     let alpha_exp = 0.2 - 0.75 * settings.pi_beta;
     // ln of the last accepted error, floored (Hairer's DOPRI5 starts it at and floors it to 1e-4).
@@ -549,7 +555,7 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                 // A trial across a kink is redone so that the kink is crossed by one short step
                 // centred on it, whatever its (there unreliable) error estimate says.
                 if settings.land_on_kinks && err.is_finite() {
-                    if let Some(theta) = kink_in_step(sys, &y, &step, step_h) {
+                    if let Some(theta) = kink_in_step(sys, &y, kink_g, &step, step_h) {
                         let to_kink = theta * step_h;
                         let half = 0.5 * settings.kink_step_s;
                         let redo = if to_kink > half {
@@ -654,6 +660,9 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
         t = t1;
         y = y1;
         f = f1;
+        if kink_g.is_some() {
+            kink_g = sys.kink_function(&y);
+        }
         observer.observe(t, &y);
         if sys.speed(&y) < stop.min_speed_mps {
             return finish(
@@ -682,8 +691,15 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
 
 /// θ ∈ (0, 1) where a kink of `sys` lies inside the trial step from `y`, located on the trial's
 /// dense output, or `None` when the step does not cross one.
-fn kink_in_step<S: OdeSystem>(sys: &S, y: &State, step: &DopriStep, h: f64) -> Option<f64> {
-    let g0 = sys.kink_function(y)?;
+/// `g0` is the kink function at `y`, computed once per accepted step rather than per trial.
+fn kink_in_step<S: OdeSystem>(
+    sys: &S,
+    y: &State,
+    g0: Option<f64>,
+    step: &DopriStep,
+    h: f64,
+) -> Option<f64> {
+    let g0 = g0?;
     let g1 = sys.kink_function(&step.y1)?;
     // Opposite signs; NaN (a failing state) is left to the finiteness checks.
     if g0 * g1 >= 0.0 || g0.is_nan() || g1.is_nan() {

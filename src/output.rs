@@ -153,6 +153,10 @@ pub struct ShardManifest {
     pub shard_index: u32,
     pub shard_count: u32,
     pub members_integrated: u64,
+    /// Distinct integrations behind those members: members of different cases that enter the
+    /// water in the same state (e.g. cases differing only in the peakedness n) share one.
+    #[serde(default)]
+    pub trajectories_integrated: u64,
     pub steps_accepted: u64,
     pub failed_members: Vec<FailedMember>,
     /// Wall-clock seconds per stage (slope sampling, integration, slicing, statistics, each sink).
@@ -377,6 +381,7 @@ pub fn write_run(
         shard_index: result.shard.index,
         shard_count: result.shard.count,
         members_integrated: result.members_integrated,
+        trajectories_integrated: result.trajectories_integrated,
         steps_accepted: result.steps_accepted,
         failed_members: failed.clone(),
         timings_s: timings,
@@ -395,8 +400,9 @@ pub fn write_run(
     write_atomic(&shard_manifest_path(&dir.root, dir.shard), text.as_bytes())?;
     let merged = write_merged_manifest(&dir.root, pipeline)?;
     let footer = format!(
-        "wavestrike: {} members integrated ({} failed) in {:.2} s; shard {} of {}; {} of {} shards complete; outputs in {}",
+        "wavestrike: {} members integrated ({} distinct trajectories, {} failed) in {:.2} s; shard {} of {}; {} of {} shards complete; outputs in {}",
         result.members_integrated,
+        result.trajectories_integrated,
         failed.len(),
         result.timings.integration_s,
         dir.shard.index,

@@ -4,6 +4,7 @@
 //! parallel map keeps member order, and every random stream is keyed by (seed, member), so thread
 //! and shard counts never change a number.
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -11,7 +12,7 @@ use serde::Serialize;
 
 use crate::config::{Case, Pipeline, Sampling};
 use crate::integrate::{integrate, IntegrationOutcome, StopReason, TrajectoryRecorder};
-use crate::model::dynamics::{Dynamics, State};
+use crate::model::dynamics::{Dynamics, State, STATE_LEN};
 use crate::slicing::DepthCrossing;
 use crate::slope::{self, AzimuthMode, SlopeMember, SlopePdf};
 use crate::stats::{self, DriftStatistics};
@@ -132,14 +133,39 @@ pub fn simulate_member(
     member: &SlopeMember,
     record_every: Option<usize>,
 ) -> MemberResult {
-    let case = &pipeline.cases[case_index];
-    let y0 = dynamics.switches().entry.initial_state(
-        case.impact_speed_mps,
+    let y0 = entry_state(dynamics, pipeline, case_index, member);
+    let (outcome, trajectory) = integrate_entry(dynamics, pipeline, y0, record_every);
+    member_result(case_index, member, outcome, trajectory)
+}
+
+/// The state in which a member of a case enters the water.
+pub fn entry_state(
+    dynamics: &Dynamics,
+    pipeline: &Pipeline,
+    case_index: usize,
+    member: &SlopeMember,
+) -> State {
+    dynamics.switches().entry.initial_state(
+        pipeline.cases[case_index].impact_speed_mps,
         member.inclination_rad,
         member.azimuth_rad,
-    );
+    )
+}
+
+/// A recorded trajectory: (t, state) samples.
+pub type Trajectory = Vec<(f64, State)>;
+
+/// Integrate from an entry state with the pipeline's depths, integrator and stops, recording one
+/// sample in `record_every` when asked. Everything a member's result depends on besides its
+/// labels is in (`y0`, `record_every`) and the pipeline-wide settings.
+pub fn integrate_entry(
+    dynamics: &Dynamics,
+    pipeline: &Pipeline,
+    y0: State,
+    record_every: Option<usize>,
+) -> (IntegrationOutcome, Option<Trajectory>) {
     let f = &pipeline.file;
-    let (outcome, trajectory): (IntegrationOutcome, _) = match record_every {
+    match record_every {
         Some(every) => {
             let mut rec = TrajectoryRecorder::new(every);
             let o = integrate(
@@ -163,7 +189,15 @@ pub fn simulate_member(
             ),
             None,
         ),
-    };
+    }
+}
+
+fn member_result(
+    case_index: usize,
+    member: &SlopeMember,
+    outcome: IntegrationOutcome,
+    trajectory: Option<Trajectory>,
+) -> MemberResult {
     MemberResult {
         case_index,
         member: *member,
@@ -175,6 +209,43 @@ pub fn simulate_member(
         steps_rejected: outcome.steps_rejected,
         rhs_evaluations: outcome.rhs_evaluations,
         trajectory,
+    }
+}
+
+/// The distinct integrations behind a work list: members that enter the water in the same state
+/// (bit for bit) with the same recording share one, since the integration is a deterministic
+/// function of exactly these. Cases that differ only in the slope PDF's peakedness n (paper
+/// cases 1 and 2) or in weights have the same discretised slopes, hence the same trajectories.
+struct SharedIntegrations {
+    /// (entry state, recording) of each distinct integration, in first-use order.
+    jobs: Vec<(State, Option<usize>)>,
+    /// For each work item, the index of its integration in `jobs`.
+    job_of: Vec<usize>,
+}
+
+impl SharedIntegrations {
+    fn new(items: impl Iterator<Item = (State, Option<usize>)>) -> SharedIntegrations {
+        let mut index: HashMap<([u64; STATE_LEN], Option<usize>), usize> = HashMap::new();
+        let mut jobs = Vec::new();
+        let job_of = items
+            .map(|(y0, record)| {
+                *index
+                    .entry((y0.map(f64::to_bits), record))
+                    .or_insert_with(|| {
+                        jobs.push((y0, record));
+                        jobs.len() - 1
+                    })
+            })
+            .collect();
+        SharedIntegrations { jobs, job_of }
+    }
+    /// How many work items use each integration.
+    fn uses(&self) -> Vec<usize> {
+        let mut uses = vec![0; self.jobs.len()];
+        for &j in &self.job_of {
+            uses[j] += 1;
+        }
+        uses
     }
 }
 
@@ -207,6 +278,9 @@ pub struct RunResult {
     pub shard: Shard,
     pub timings: StageTimings,
     pub members_integrated: u64,
+    /// Distinct integrations behind the members (members entering the water in the same state
+    /// share one: [`SharedIntegrations`]).
+    pub trajectories_integrated: u64,
     pub steps_accepted: u64,
 }
 
@@ -297,14 +371,37 @@ fn run_in_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let results: Vec<MemberResult> = work
+    let shared = SharedIntegrations::new(work.iter().map(|(ci, m)| {
+        let record =
+            (mcap.enabled && mcap.members.includes(m.index)).then_some(mcap.decimation as usize);
+        (entry_state(&dynamics, pipeline, *ci, m), record)
+    }));
+    let mut uses = shared.uses();
+    let mut outcomes: Vec<Option<(IntegrationOutcome, Option<Trajectory>)>> = shared
+        .jobs
         .par_iter()
-        .map(|(ci, m)| {
-            let record = (mcap.enabled && mcap.members.includes(m.index))
-                .then_some(mcap.decimation as usize);
-            let r = simulate_member(&dynamics, pipeline, *ci, m, record);
-            progress.inc(1);
-            r
+        .zip(uses.par_iter())
+        .map(|(&(y0, record), &n)| {
+            let r = integrate_entry(&dynamics, pipeline, y0, record);
+            progress.inc(n as u64);
+            Some(r)
+        })
+        .collect();
+    // Each member takes its integration's outcome: a copy while others still need it, the
+    // outcome itself for the last.
+    let results: Vec<MemberResult> = work
+        .iter()
+        .zip(&shared.job_of)
+        .map(|((ci, m), &j)| {
+            uses[j] -= 1;
+            let (outcome, trajectory) = if uses[j] == 0 {
+                outcomes[j]
+                    .take()
+                    .expect("an integration's last use takes it")
+            } else {
+                outcomes[j].clone().expect("taken only by the last use")
+            };
+            member_result(*ci, m, outcome, trajectory)
         })
         .collect();
     progress.finish_and_clear();
@@ -316,6 +413,7 @@ fn run_in_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {
     let mut by_case: Vec<Vec<MemberResult>> = vec![Vec::new(); pipeline.cases.len()];
     let mut steps = 0u64;
     let members_integrated = results.len() as u64;
+    let trajectories_integrated = shared.jobs.len() as u64;
     for r in results {
         steps += r.steps_accepted;
         by_case[r.case_index].push(r);
@@ -357,6 +455,7 @@ fn run_in_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {
         shard: options.shard,
         timings,
         members_integrated,
+        trajectories_integrated,
         steps_accepted: steps,
     }
 }

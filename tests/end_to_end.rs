@@ -185,3 +185,63 @@ fn trajectory_command_rejects_non_finite_flags_as_bad_input() {
         );
     }
 }
+
+#[test]
+fn members_entering_in_the_same_state_share_one_integration_with_identical_results() {
+    // Paper cases 1 and 2 differ only in the peakedness n: the same discretised slopes, so the
+    // same entry states. The run integrates each distinct state once; every member's result must
+    // be bit for bit what integrating that member on its own gives, weights aside.
+    let text = r#"
+name = "shared"
+depths_m = [12.2, 50.0]
+[ensemble]
+intervals = 6
+[[cases]]
+name = "n2"
+impact_speed_mps = 300.0
+peakedness_n = 2.0
+slope_sigma = 0.2
+[[cases]]
+name = "n100"
+impact_speed_mps = 300.0
+peakedness_n = 100.0
+slope_sigma = 0.2
+[[cases]]
+name = "slower"
+impact_speed_mps = 250.0
+peakedness_n = 2.0
+slope_sigma = 0.2
+"#;
+    let pipeline = Pipeline::from_toml(text, "shared.toml").unwrap();
+    let run = pipeline::run(&pipeline, &RunOptions::default()).unwrap();
+    let members: usize = run.cases.iter().map(|c| c.members.len()).sum();
+    assert_eq!(run.members_integrated as usize, members);
+    // n2 and n100 coincide member by member; "slower" shares only its zero-slope member (a
+    // different speed) — none.
+    let per_case = run.cases[0].members.len();
+    assert_eq!(
+        run.trajectories_integrated as usize,
+        members - per_case,
+        "{} distinct of {members}",
+        run.trajectories_integrated
+    );
+    let dynamics = wavestrike::model::dynamics::Dynamics::new(&pipeline.body, &pipeline.file.model);
+    for (ci, case) in run.cases.iter().enumerate() {
+        for m in &case.members {
+            let alone = pipeline::simulate_member(&dynamics, &pipeline, ci, &m.member, None);
+            assert_eq!(
+                m.crossings, alone.crossings,
+                "case {ci} member {}",
+                m.member.index
+            );
+            assert_eq!(m.final_state, alone.final_state);
+            assert_eq!(m.steps_accepted, alone.steps_accepted);
+            assert_eq!(m.rhs_evaluations, alone.rhs_evaluations);
+        }
+    }
+    // The weights are the cases' own.
+    assert_ne!(
+        run.cases[0].members[1].member.weight,
+        run.cases[1].members[1].member.weight
+    );
+}

@@ -62,7 +62,10 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         progress: !args.quiet && std::io::stderr().is_terminal(),
     };
     let result = pipeline::run(&pipeline, &options).context("starting the worker threads")?;
-    let report = output::write_run(&guard, &pipeline, result)
+    // The sinks (MCAP files, figures) write in parallel too, within the same thread budget.
+    let pool = pipeline::thread_pool(args.threads).context("starting the worker threads")?;
+    let report = pool
+        .install(|| output::write_run(&guard, &pipeline, result))
         .with_context(|| format!("writing outputs to {}", out.display()))?;
     if !args.quiet {
         print_stdout(&report.table)?;

@@ -332,12 +332,20 @@ pub fn run(
     pipeline: &Pipeline,
     options: &RunOptions,
 ) -> Result<RunResult, rayon::ThreadPoolBuildError> {
+    let pool = thread_pool(options.threads)?;
+    Ok(pool.install(|| run_in_pool(pipeline, options)))
+}
+
+/// A worker pool of `threads` threads (all cores when `None`): the run's, and the one its sinks
+/// should write in, so that `--threads` bounds the whole job.
+pub fn thread_pool(
+    threads: Option<usize>,
+) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
     let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = options.threads {
+    if let Some(n) = threads {
         builder = builder.num_threads(n);
     }
-    let pool = builder.build()?;
-    Ok(pool.install(|| run_in_pool(pipeline, options)))
+    builder.build()
 }
 
 fn run_in_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {

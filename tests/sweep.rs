@@ -500,6 +500,23 @@ fn run_writes_the_clearance_dataset_and_figures() {
             "{rel}"
         );
     }
+    // Every figure, per-case ones (drawn in parallel) included, and the sinks' thread budget.
+    let mut names: Vec<_> = fs::read_dir(out.join("figures"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    names.sort();
+    assert!(names.len() > 8, "{names:?}");
+    for name in &names {
+        assert_eq!(
+            fs::read(out.join("figures").join(name)).unwrap(),
+            fs::read(out1.join("figures").join(name)).unwrap(),
+            "{name:?}"
+        );
+    }
+    let manifest1: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out1.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest1["shards"][0]["threads"], 1);
 }
 
 #[test]

@@ -209,6 +209,10 @@ pub struct OutputsConfig {
     /// PNG and SVG figures.
     #[serde(default = "d_true")]
     pub figures: bool,
+    /// With `figures`: each case's own figures (r-PDF, quantiles, drift against slope). `false`
+    /// keeps the s-PDF and a sweep's clearance figures only (hundreds of cases draw for minutes).
+    #[serde(default = "d_true")]
+    pub case_figures: bool,
     #[serde(default)]
     pub mcap: McapOutput,
 }

@@ -82,6 +82,7 @@ const KEYS: &[&str] = &[
     "decimation",
     "chunk_size_bytes",
     "zstd_level",
+    "case_figures",
     "compression",
     "enabled",
     "bogus_key",

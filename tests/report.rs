@@ -161,6 +161,31 @@ fn outputs_report_and_figures_false_write_neither() {
     assert!(!out.join("figures").exists());
 }
 
+#[test]
+fn case_figures_false_keeps_only_the_run_wide_figures_and_the_report_lists_only_those() {
+    let text = fs::read_to_string(common::root().join("pipelines/smoke.toml")).unwrap();
+    let text = text.replace(
+        "[outputs.mcap]\nenabled = true",
+        "[outputs]\ncase_figures = false\n\n[outputs.mcap]\nenabled = false",
+    );
+    assert!(text.contains("case_figures = false"));
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("smoke-no-case-figures.toml");
+    fs::write(&p, text).unwrap();
+    let out = dir.path().join("out");
+    common::run_pipeline(&p, &out, &[]);
+    let mut names: Vec<String> = fs::read_dir(out.join("figures"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["s-pdf.png", "s-pdf.svg"]);
+    let report = fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("figures/s-pdf.png"));
+    assert!(!report.contains("figures/r-pdf-"), "{report}");
+    assert!(!report.contains("figures/quantiles-"));
+}
+
 /// Synthetic drift: 0 at s = 0, growing with depth and (weakly) with slope.
 fn synthetic_drift(depth_m: f64, s: f64) -> Option<f64> {
     Some(if s > 0.0 {

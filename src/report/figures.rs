@@ -84,11 +84,18 @@ fn case_slugs(summary: &Summary) -> Vec<String> {
 /// The figures a run writes (PNG names relative to the output directory, with captions), in
 /// writing order; each has an SVG of the same stem. The r-PDF and r-vs-slope figures need the
 /// members' drifts and are drawn only for the cases in `cases`.
-pub fn figure_list(summary: &Summary, cases: &[CaseDrifts]) -> Vec<(String, String)> {
+pub fn figure_list(
+    pipeline: &Pipeline,
+    summary: &Summary,
+    cases: &[CaseDrifts],
+) -> Vec<(String, String)> {
     let mut v = vec![(
         format!("{FIGURES_DIR}/s-pdf.png"),
         "s-PDF for n = 2, 4, 10, 100 (paper Fig. 2)".to_string(),
     )];
+    if !pipeline.file.outputs.case_figures {
+        return v;
+    }
     for (ci, (c, slug)) in summary.cases.iter().zip(case_slugs(summary)).enumerate() {
         let has_drifts = cases.iter().any(|d| d.case_index == ci);
         if has_drifts {
@@ -127,6 +134,9 @@ pub fn write_figures(
     ensure_font()?;
     let mut files = Vec::new();
     files.extend(write_figure(root, "s-pdf", &spdf_figure()?)?);
+    if !pipeline.file.outputs.case_figures {
+        return Ok(files);
+    }
     let slugs = case_slugs(summary);
     // Cases in parallel (a sweep has hundreds; PNG deflate dominates), files listed in case order.
     let per_case: Vec<Result<Vec<String>, SinkError>> = summary

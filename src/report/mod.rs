@@ -559,7 +559,7 @@ fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -
 
     if pipeline.file.outputs.figures {
         let _ = writeln!(s, "## Figures\n");
-        for (file, caption) in figures::figure_list(summary, cases) {
+        for (file, caption) in figures::figure_list(pipeline, summary, cases) {
             let svg = file.trim_end_matches(".png");
             let _ = writeln!(s, "- [{file}]({file}) — {caption} (also [SVG]({svg}.svg))");
         }

@@ -143,19 +143,29 @@ fn smoke_run_writes_the_report_and_every_figure_identically_for_any_thread_count
     assert!(read_dir_bytes(&a.path().join("figures")) == read_dir_bytes(&b.path().join("figures")));
 }
 
-#[test]
-fn outputs_report_and_figures_false_write_neither() {
+/// Run the smoke pipeline without MCAP and with `outputs` (TOML lines of `[outputs]`) into a
+/// fresh directory; returns it and the output root.
+fn run_smoke_with_outputs(outputs: &str) -> (tempfile::TempDir, std::path::PathBuf) {
     let text = fs::read_to_string(common::root().join("pipelines/smoke.toml")).unwrap();
     let text = text.replace(
         "[outputs.mcap]\nenabled = true",
-        "[outputs]\nreport = false\nfigures = false\n\n[outputs.mcap]\nenabled = false",
+        &format!("[outputs]\n{outputs}\n\n[outputs.mcap]\nenabled = false"),
     );
-    assert!(text.contains("report = false"));
+    assert!(
+        text.contains(outputs),
+        "smoke.toml no longer ends in its [outputs.mcap] table"
+    );
     let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("smoke-off.toml");
+    let p = dir.path().join("smoke-outputs.toml");
     fs::write(&p, text).unwrap();
     let out = dir.path().join("out");
     common::run_pipeline(&p, &out, &[]);
+    (dir, out)
+}
+
+#[test]
+fn outputs_report_and_figures_false_write_neither() {
+    let (_dir, out) = run_smoke_with_outputs("report = false\nfigures = false");
     assert!(out.join("summary.json").exists());
     assert!(!out.join("report.md").exists());
     assert!(!out.join("figures").exists());
@@ -163,17 +173,7 @@ fn outputs_report_and_figures_false_write_neither() {
 
 #[test]
 fn case_figures_false_keeps_only_the_run_wide_figures_and_the_report_lists_only_those() {
-    let text = fs::read_to_string(common::root().join("pipelines/smoke.toml")).unwrap();
-    let text = text.replace(
-        "[outputs.mcap]\nenabled = true",
-        "[outputs]\ncase_figures = false\n\n[outputs.mcap]\nenabled = false",
-    );
-    assert!(text.contains("case_figures = false"));
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("smoke-no-case-figures.toml");
-    fs::write(&p, text).unwrap();
-    let out = dir.path().join("out");
-    common::run_pipeline(&p, &out, &[]);
+    let (_dir, out) = run_smoke_with_outputs("case_figures = false");
     let mut names: Vec<String> = fs::read_dir(out.join("figures"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())

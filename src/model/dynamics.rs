@@ -291,13 +291,31 @@ impl Dynamics {
                 buoyancy_torque_nm,
             };
         }
-        // û: direction of the body's motion through the water.
-        let u_hat = v_r * (-1.0 / speed);
-        let cos_a = e.dot(&u_hat).clamp(-1.0, 1.0);
-        let cross = u_hat.cross(&e);
-        let sin_a = cross.norm();
+        // α from the motion through the water w = u − V_w and the body axis scaled by |q|²
+        // (no division, no normalisation: atan2 is scale-free), so that the chain
+        // atan2 → pow → sin, which bounds the cost of the right-hand side, starts without waiting
+        // for the speed's square root, 1/speed and the rotation matrix's 2/|q|².
         // atan2 keeps full precision near nose-first and tail-first, where acos loses it.
-        let alpha_geom = sin_a.atan2(cos_a);
+        let motion = -v_r;
+        let (qw, qx, qy, qz) = (y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
+        let q_norm2 = qw * qw + qx * qx + qy * qy + qz * qz;
+        let axis_scaled = Vector3::new(
+            qw * qw + qx * qx - qy * qy - qz * qz,
+            2.0 * (qx * qy + qw * qz),
+            2.0 * (qx * qz - qw * qy),
+        );
+        let cross_scaled = motion.cross(&axis_scaled);
+        let dot_scaled = motion.dot(&axis_scaled);
+        let cross_norm_scaled = cross_scaled.norm();
+        let alpha_geom = cross_norm_scaled.atan2(dot_scaled);
+        // û (direction of the body's motion through the water), cos α, û × e and sin α, off
+        // that chain.
+        let inv_speed = 1.0 / speed;
+        let u_hat = motion * inv_speed;
+        let inv_scale = inv_speed / q_norm2;
+        let cos_a = (dot_scaled * inv_scale).clamp(-1.0, 1.0);
+        let cross = cross_scaled * inv_scale;
+        let sin_a = cross_norm_scaled * inv_scale;
         // (α, cos α) of the coefficient law (A1); sin α is the same for both conventions.
         let (alpha, cos_alpha) = match self.switches.attack_angle_convention {
             AttackAngleConvention::NoseFirstZero => (alpha_geom, cos_a),

@@ -142,6 +142,9 @@ pub struct TrajectoryArgs {
 pub struct StatsArgs {
     /// Output directory of a run (one shard or all).
     pub out: PathBuf,
+    /// Worker threads for rebuilding the outputs (default: all cores). Results do not depend on it.
+    #[arg(long, value_parser = thread_count)]
+    pub threads: Option<usize>,
 }
 
 #[derive(Args, Debug)]

@@ -61,11 +61,14 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         shard,
         progress: !args.quiet && std::io::stderr().is_terminal(),
     };
-    let result = pipeline::run(&pipeline, &options).context("starting the worker threads")?;
-    // The sinks (MCAP files, figures) write in parallel too, within the same thread budget.
+    // One pool of `--threads` workers for the integration and for the sinks (MCAP files,
+    // figures), which write in parallel too: the whole job stays within the thread budget.
     let pool = pipeline::thread_pool(args.threads).context("starting the worker threads")?;
     let report = pool
-        .install(|| output::write_run(&guard, &pipeline, result))
+        .install(|| {
+            let result = pipeline::run_in_current_pool(&pipeline, &options);
+            output::write_run(&guard, &pipeline, result)
+        })
         .with_context(|| format!("writing outputs to {}", out.display()))?;
     if !args.quiet {
         print_stdout(&report.table)?;
@@ -103,7 +106,9 @@ fn print_stdout(text: &str) -> anyhow::Result<()> {
 }
 
 fn cmd_stats(args: StatsArgs) -> anyhow::Result<()> {
-    let report = output::recompute_stats(&args.out)
+    let pool = pipeline::thread_pool(args.threads).context("starting the worker threads")?;
+    let report = pool
+        .install(|| output::recompute_stats(&args.out))
         .with_context(|| format!("recomputing statistics in {}", args.out.display()))?;
     print_stdout(&report.table)?;
     eprintln!("{}", report.footer);

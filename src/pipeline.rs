@@ -333,7 +333,7 @@ pub fn run(
     options: &RunOptions,
 ) -> Result<RunResult, rayon::ThreadPoolBuildError> {
     let pool = thread_pool(options.threads)?;
-    Ok(pool.install(|| run_in_pool(pipeline, options)))
+    Ok(pool.install(|| run_in_current_pool(pipeline, options)))
 }
 
 /// A worker pool of `threads` threads (all cores when `None`): the run's, and the one its sinks
@@ -348,7 +348,9 @@ pub fn thread_pool(
     builder.build()
 }
 
-fn run_in_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {
+/// [`run`] on the rayon pool the caller is in (inside its `install`), ignoring
+/// `options.threads`: for callers that write the outputs on the same pool afterwards.
+pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResult {
     let mut timings = StageTimings::default();
     let t0 = Instant::now();
     let ensembles: Vec<CaseEnsemble> = pipeline.cases.iter().map(case_ensemble).collect();

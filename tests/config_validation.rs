@@ -1112,6 +1112,7 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
         c("cli-threads-zero", run(&["--threads", "0"]), vec![], vec!["--threads", "0 is out of range: allowed [1, 4096]"]),
         c("cli-threads-huge", run(&["--threads", "5000"]), vec![], vec!["--threads", "5000 is out of range: allowed [1, 4096]"]),
         c("cli-threads-word", run(&["--threads", "many"]), vec![], vec!["--threads", "`many` is not a whole number in [1, 4096]"]),
+        c("cli-stats-threads-zero", vec!["stats".into(), out.clone(), "--threads".into(), "0".into()], vec![], vec!["--threads", "0 is out of range: allowed [1, 4096]"]),
         c("cli-shard-count-zero", run(&["--shard-index", "0", "--shard-count", "0"]), vec![], vec!["--shard-count", "0 is out of range"]),
         c("cli-shard-index-negative", run(&["--shard-index=-1", "--shard-count", "2"]), vec![], vec!["--shard-index", "`-1` is not a whole number in [0, 4294967295]"]),
         c("cli-shard-index-range", run(&["--shard-index", "2", "--shard-count", "2"]), vec![], vec!["--shard-index: shard index = 2 is out of range: allowed 0 <= index < shard count (2)"]),

@@ -78,7 +78,7 @@ spec:
       containers:
         - name: stats
           image: registry.example.org/wavestrike:0.1.0
-          args: ["stats", "/data/run"]
+          args: ["stats", "/data/run", "--threads", "1"]
           resources:
             requests:
               cpu: "1"

@@ -13,4 +13,4 @@ set -euo pipefail
 out="${1:?usage: wavestrike-stats.sh OUT}"
 bin="${WAVESTRIKE_BIN:-wavestrike}"
 
-exec "$bin" stats "$out"
+exec "$bin" stats "$out" --threads "${SLURM_CPUS_PER_TASK:-1}"

@@ -4,9 +4,14 @@
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use wavestrike::fixtures::{self, PAPER_DEPTHS_M};
 use wavestrike::integrate::{dopri_step, integrate, rk4_step, IntegratorSettings, Method};
+
+/// Length of the dependent chain of RHS calls, and the Euler step (s) that links each call to the
+/// next (short enough that the state stays that of the fixture).
+const RHS_CHAIN: usize = 16;
+const CHAIN_STEP_S: f64 = 1e-9;
 
 fn core(c: &mut Criterion) {
     let dynamics = fixtures::d0_dynamics();
@@ -17,6 +22,23 @@ fn core(c: &mut Criterion) {
     c.bench_function("rhs (6-DOF right-hand side)", |b| {
         b.iter(|| dynamics.rhs(black_box(&y0)))
     });
+    // The same calls in a dependency chain, as inside an integration (each stage waits for the
+    // one before): the latency per call, against the throughput of independent calls above.
+    let mut chain = c.benchmark_group("rhs, dependent chain");
+    chain.throughput(Throughput::Elements(RHS_CHAIN as u64));
+    chain.bench_function(format!("{RHS_CHAIN} calls"), |b| {
+        b.iter(|| {
+            let mut y = black_box(y0);
+            for _ in 0..RHS_CHAIN {
+                let f = dynamics.rhs(&y);
+                for (yi, fi) in y.iter_mut().zip(f) {
+                    *yi += CHAIN_STEP_S * fi;
+                }
+            }
+            y
+        })
+    });
+    chain.finish();
     c.bench_function("rk4 step", |b| {
         b.iter(|| rk4_step(&dynamics, black_box(&y0), black_box(&f0), 1e-4))
     });

@@ -7,7 +7,7 @@
 
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use wavestrike::config::Pipeline;
 use wavestrike::output::{write_run, OutputDir};
 use wavestrike::pipeline::{run, RunOptions};
@@ -48,14 +48,21 @@ fn paper_run(c: &mut Criterion) {
     ] {
         let p = variant(parquet, mcap);
         let opts = RunOptions::default();
+        let out = scratch.path().join(name.replace(' ', "_"));
         group.bench_function(format!("{name}, all threads"), |b| {
-            b.iter(|| {
-                let out = scratch.path().join(name.replace(' ', "_"));
-                let _ = std::fs::remove_dir_all(&out);
-                let dir = OutputDir::prepare(&out, &p, opts.shard, true).unwrap();
-                let result = run(&p, &opts).unwrap();
-                write_run(&dir, &p, result).unwrap().footer.len()
-            })
+            // Removing the last iteration's files (354 MB with MCAP, ~80 ms) is set-up, not
+            // the run's work: a nightly run writes into a fresh directory.
+            b.iter_batched(
+                || {
+                    let _ = std::fs::remove_dir_all(&out);
+                },
+                |()| {
+                    let dir = OutputDir::prepare(&out, &p, opts.shard, true).unwrap();
+                    let result = run(&p, &opts).unwrap();
+                    write_run(&dir, &p, result).unwrap().footer.len()
+                },
+                BatchSize::PerIteration,
+            )
         });
     }
     group.finish();

@@ -234,7 +234,13 @@ fn dataset_rows(out: &Path, dataset: &str) -> (Vec<String>, Vec<Vec<Cell>>) {
 }
 
 fn stats(out: &Path) -> std::process::Output {
-    wavestrike(&["stats", out.to_str().unwrap()])
+    stats_with(out, &[])
+}
+
+fn stats_with(out: &Path, flags: &[&str]) -> std::process::Output {
+    let mut args = vec!["stats", out.to_str().unwrap()];
+    args.extend_from_slice(flags);
+    wavestrike(&args)
 }
 
 #[test]
@@ -245,22 +251,30 @@ fn stats_command_reproduces_a_run_exactly() {
     let summary = fs::read(out.join("summary.json")).unwrap();
     let stats_file = pq::part_path(&out, pq::STATS_DATASET, pq::STATS_PARTITION);
     let stats_bytes = fs::read(&stats_file).unwrap();
-    fs::remove_file(out.join("summary.json")).unwrap();
-    fs::remove_dir_all(out.join("stats")).unwrap();
 
-    let o = stats(&out);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(
-        fs::read(out.join("summary.json")).unwrap(),
-        summary,
-        "summary.json differs"
-    );
-    assert_eq!(
-        fs::read(&stats_file).unwrap(),
-        stats_bytes,
-        "stats/ file differs"
-    );
-    let table = String::from_utf8_lossy(&o.stdout);
+    // All cores, then one thread (`--threads` bounds the rebuild; results do not depend on it).
+    let mut table = String::new();
+    for flags in [&[][..], &["--threads", "1"][..]] {
+        fs::remove_file(out.join("summary.json")).unwrap();
+        fs::remove_dir_all(out.join("stats")).unwrap();
+        let o = stats_with(&out, flags);
+        table = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(
+            o.status.success(),
+            "{flags:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert_eq!(
+            fs::read(out.join("summary.json")).unwrap(),
+            summary,
+            "summary.json differs ({flags:?})"
+        );
+        assert_eq!(
+            fs::read(&stats_file).unwrap(),
+            stats_bytes,
+            "stats/ file differs ({flags:?})"
+        );
+    }
     assert!(
         table.contains("q50_m") && table.contains("quadrature"),
         "{table}"

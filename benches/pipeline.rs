@@ -31,6 +31,11 @@ fn paper_run(c: &mut Criterion) {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
+    // Every iteration runs the whole ensemble: criterion reports members/s beside the time.
+    let members: u64 = run(&variant(false, false), &RunOptions::default())
+        .unwrap()
+        .members_integrated;
+    group.throughput(Throughput::Elements(members));
     for threads in 1..=cores {
         let p = variant(false, false);
         let opts = RunOptions {
@@ -80,6 +85,7 @@ fn mcap_sink(c: &mut Criterion) {
     let files = mcap::write_run(scratch.path(), &p, &result).unwrap();
     let messages: u64 = files.iter().map(|f| f.messages).sum();
     let bytes: u64 = files.iter().map(|f| f.bytes).sum();
+    std::fs::remove_dir_all(scratch.path().join(mcap::DIR)).unwrap();
     let t0 = std::time::Instant::now();
     mcap::write_run(scratch.path(), &p, &result).unwrap();
     let sink_s = t0.elapsed().as_secs_f64();
@@ -95,14 +101,23 @@ fn mcap_sink(c: &mut Criterion) {
         .sample_size(10)
         .measurement_time(Duration::from_secs(15))
         .warm_up_time(Duration::from_secs(1));
-    group.throughput(Throughput::Elements(messages));
-    group.bench_function("messages", |b| {
-        b.iter(|| mcap::write_run(scratch.path(), &p, &result).unwrap().len())
-    });
-    group.throughput(Throughput::Bytes(bytes));
-    group.bench_function("bytes written", |b| {
-        b.iter(|| mcap::write_run(scratch.path(), &p, &result).unwrap().len())
-    });
+    for (name, throughput) in [
+        ("messages", Throughput::Elements(messages)),
+        ("bytes written", Throughput::Bytes(bytes)),
+    ] {
+        group.throughput(throughput);
+        group.bench_function(name, |b| {
+            // Each pass writes into an empty directory, as a run does: unlinking the previous
+            // pass's 354 MB is set-up, not the sink's work.
+            b.iter_batched(
+                || {
+                    let _ = std::fs::remove_dir_all(scratch.path().join(mcap::DIR));
+                },
+                |()| mcap::write_run(scratch.path(), &p, &result).unwrap().len(),
+                BatchSize::PerIteration,
+            )
+        });
+    }
     group.finish();
 }
 

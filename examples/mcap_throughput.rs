@@ -3,7 +3,7 @@
 //! `cargo run --profile test --example mcap_throughput -- [PIPELINE] [--out DIR] [--threads N]`
 //! prints integration and sink wall times, their ratio, and messages/s and MB/s written. The
 //! issue's budget: the sink at full rate costs at most as much time again as integration. On
-//! Linux it also prints the process CPU time of both phases (less sensitive than wall time to
+//! Unix it also prints the process CPU time of both phases (less sensitive than wall time to
 //! other load on the machine).
 
 use std::path::PathBuf;
@@ -13,15 +13,22 @@ use wavestrike::config::Pipeline;
 use wavestrike::pipeline::{run, RunOptions};
 use wavestrike::sinks::mcap;
 
-/// CPU time (user + system, all threads) of this process in seconds, where /proc says it.
+/// CPU time (user + system, all threads, finished ones included) of this process in seconds,
+/// from getrusage(2): microsecond resolution, no assumption about the clock-tick rate.
+#[cfg(unix)]
 fn cpu_s() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the command name (which is in parentheses and may hold spaces).
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    // utime and stime are fields 14 and 15 of stat(5), in clock ticks (USER_HZ = 100 on Linux).
-    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
-    Some(ticks as f64 / 100.0)
+    // SAFETY: getrusage only writes the struct it is given; a zeroed rusage is a valid value.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) } != 0 {
+        return None;
+    }
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    Some(seconds(usage.ru_utime) + seconds(usage.ru_stime))
+}
+
+#[cfg(not(unix))]
+fn cpu_s() -> Option<f64> {
+    None
 }
 
 fn main() -> anyhow::Result<()> {

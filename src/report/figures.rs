@@ -81,47 +81,87 @@ fn case_slugs(summary: &Summary) -> Vec<String> {
     out
 }
 
+/// One figure of a run; `case` indexes the summary's cases.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FigureKind {
+    /// The s-PDF for several n (paper Fig. 2).
+    SlopePdf,
+    /// A case's r/H PDF, a panel per depth (Fig. 5); needs the members' drifts.
+    DriftPdf { case: usize },
+    /// A case's quantiles against depth.
+    Quantiles { case: usize },
+    /// A case's drift against the surface inclination; needs the members' drifts.
+    DriftVsSlope { case: usize },
+}
+
+/// The figures a run draws, in writing order: the one place that decides which (the report's
+/// list and the drawing both follow it). The r-PDF and r-vs-slope figures are planned only for
+/// the cases in `cases`, and no per-case figure when `outputs.case_figures` is off.
+fn figure_plan(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -> Vec<FigureKind> {
+    let mut plan = vec![FigureKind::SlopePdf];
+    if !pipeline.file.outputs.case_figures {
+        return plan;
+    }
+    for case in 0..summary.cases.len() {
+        let has_drifts = cases.iter().any(|d| d.case_index == case);
+        if has_drifts {
+            plan.push(FigureKind::DriftPdf { case });
+        }
+        plan.push(FigureKind::Quantiles { case });
+        if has_drifts {
+            plan.push(FigureKind::DriftVsSlope { case });
+        }
+    }
+    plan
+}
+
+impl FigureKind {
+    /// File-name stem (PNG and SVG) given the cases' slugs.
+    fn stem(self, slugs: &[String]) -> String {
+        match self {
+            FigureKind::SlopePdf => "s-pdf".to_string(),
+            FigureKind::DriftPdf { case } => format!("r-pdf-{}", slugs[case]),
+            FigureKind::Quantiles { case } => format!("quantiles-{}", slugs[case]),
+            FigureKind::DriftVsSlope { case } => format!("r-vs-slope-{}", slugs[case]),
+        }
+    }
+
+    fn caption(self, summary: &Summary) -> String {
+        match self {
+            FigureKind::SlopePdf => "s-PDF for n = 2, 4, 10, 100 (paper Fig. 2)".to_string(),
+            FigureKind::DriftPdf { case } => format!(
+                "{}: PDF of r/H, a panel per depth (paper Fig. 5)",
+                summary.cases[case].name
+            ),
+            FigureKind::Quantiles { case } => format!(
+                "{}: q0.05, q0.5, q0.95 against depth with the clearance line",
+                summary.cases[case].name
+            ),
+            FigureKind::DriftVsSlope { case } => format!(
+                "{}: drift against surface inclination, a panel per depth",
+                summary.cases[case].name
+            ),
+        }
+    }
+}
+
 /// The figures a run writes (PNG names relative to the output directory, with captions), in
-/// writing order; each has an SVG of the same stem. The r-PDF and r-vs-slope figures need the
-/// members' drifts and are drawn only for the cases in `cases`.
+/// writing order; each has an SVG of the same stem.
 pub fn figure_list(
     pipeline: &Pipeline,
     summary: &Summary,
     cases: &[CaseDrifts],
 ) -> Vec<(String, String)> {
-    let mut v = vec![(
-        format!("{FIGURES_DIR}/s-pdf.png"),
-        "s-PDF for n = 2, 4, 10, 100 (paper Fig. 2)".to_string(),
-    )];
-    if !pipeline.file.outputs.case_figures {
-        return v;
-    }
-    for (ci, (c, slug)) in summary.cases.iter().zip(case_slugs(summary)).enumerate() {
-        let has_drifts = cases.iter().any(|d| d.case_index == ci);
-        if has_drifts {
-            v.push((
-                format!("{FIGURES_DIR}/r-pdf-{slug}.png"),
-                format!("{}: PDF of r/H, a panel per depth (paper Fig. 5)", c.name),
-            ));
-        }
-        v.push((
-            format!("{FIGURES_DIR}/quantiles-{slug}.png"),
-            format!(
-                "{}: q0.05, q0.5, q0.95 against depth with the clearance line",
-                c.name
-            ),
-        ));
-        if has_drifts {
-            v.push((
-                format!("{FIGURES_DIR}/r-vs-slope-{slug}.png"),
-                format!(
-                    "{}: drift against surface inclination, a panel per depth",
-                    c.name
-                ),
-            ));
-        }
-    }
-    v
+    let slugs = case_slugs(summary);
+    figure_plan(pipeline, summary, cases)
+        .into_iter()
+        .map(|k| {
+            (
+                format!("{FIGURES_DIR}/{}.png", k.stem(&slugs)),
+                k.caption(summary),
+            )
+        })
+        .collect()
 }
 
 /// Draw every figure; returns the files written (relative to `root`).
@@ -132,36 +172,38 @@ pub fn write_figures(
     cases: &[CaseDrifts],
 ) -> Result<Vec<String>, SinkError> {
     ensure_font()?;
-    let mut files = Vec::new();
-    files.extend(write_figure(root, "s-pdf", &spdf_figure()?)?);
-    if !pipeline.file.outputs.case_figures {
-        return Ok(files);
-    }
     let slugs = case_slugs(summary);
-    // Cases in parallel (a sweep has hundreds; PNG deflate dominates), files listed in case order.
-    let per_case: Vec<Result<Vec<String>, SinkError>> = summary
-        .cases
+    let drifts_of = |case: usize| {
+        cases
+            .iter()
+            .find(|d| d.case_index == case)
+            .expect("the plan has drift figures only for cases with drifts")
+    };
+    // Figures in parallel (a sweep has hundreds; PNG deflate dominates), files listed in plan order.
+    let per_figure: Vec<Result<Vec<String>, SinkError>> = figure_plan(pipeline, summary, cases)
         .par_iter()
-        .enumerate()
-        .map(|(ci, c)| {
-            let mut files = Vec::new();
-            let drifts = cases.iter().find(|d| d.case_index == ci);
-            let slug = &slugs[ci];
-            if let Some(d) = drifts {
-                let fig = rpdf_figure(pipeline, c, d)?;
-                files.extend(write_figure(root, &format!("r-pdf-{slug}"), &fig)?);
+        .map(|&kind| {
+            let stem = kind.stem(&slugs);
+            match kind {
+                FigureKind::SlopePdf => write_figure(root, &stem, &spdf_figure()?),
+                FigureKind::DriftPdf { case } => {
+                    let fig = rpdf_figure(pipeline, &summary.cases[case], drifts_of(case))?;
+                    write_figure(root, &stem, &fig)
+                }
+                FigureKind::Quantiles { case } => {
+                    let c = &summary.cases[case];
+                    write_figure(root, &stem, &quantile_figure(c, summary.clearance_radius_m))
+                }
+                FigureKind::DriftVsSlope { case } => {
+                    let fig = slope_figure(pipeline, &summary.cases[case], drifts_of(case));
+                    write_figure(root, &stem, &fig)
+                }
             }
-            let fig = quantile_figure(c, summary.clearance_radius_m);
-            files.extend(write_figure(root, &format!("quantiles-{slug}"), &fig)?);
-            if let Some(d) = drifts {
-                let fig = slope_figure(pipeline, c, d);
-                files.extend(write_figure(root, &format!("r-vs-slope-{slug}"), &fig)?);
-            }
-            Ok(files)
         })
         .collect();
-    for case_files in per_case {
-        files.extend(case_files?);
+    let mut files = Vec::new();
+    for figure_files in per_figure {
+        files.extend(figure_files?);
     }
     Ok(files)
 }

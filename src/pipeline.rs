@@ -5,6 +5,7 @@
 //! and shard counts never change a number.
 
 use std::collections::HashMap;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -114,8 +115,9 @@ pub struct MemberResult {
     pub steps_accepted: u64,
     pub steps_rejected: u64,
     pub rhs_evaluations: u64,
-    /// Full-rate (or decimated) trajectory, when MCAP wants it.
-    pub trajectory: Option<Vec<(f64, State)>>,
+    /// Full-rate (or decimated) trajectory, when MCAP wants it; one allocation shared by every
+    /// member of the same integration (a sweep over n or weights has many).
+    pub trajectory: Option<Arc<Trajectory>>,
 }
 
 impl MemberResult {
@@ -135,7 +137,7 @@ pub fn simulate_member(
 ) -> MemberResult {
     let y0 = entry_state(dynamics, pipeline, case_index, member);
     let (outcome, trajectory) = integrate_entry(dynamics, pipeline, y0, record_every);
-    member_result(case_index, member, outcome, trajectory)
+    member_result(case_index, member, outcome, trajectory.map(Arc::new))
 }
 
 /// The state in which a member of a case enters the water.
@@ -196,7 +198,7 @@ fn member_result(
     case_index: usize,
     member: &SlopeMember,
     outcome: IntegrationOutcome,
-    trajectory: Option<Trajectory>,
+    trajectory: Option<Arc<Trajectory>>,
 ) -> MemberResult {
     MemberResult {
         case_index,
@@ -387,18 +389,18 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
         (entry_state(&dynamics, pipeline, *ci, m), record)
     }));
     let mut uses = shared.uses();
-    let mut outcomes: Vec<Option<(IntegrationOutcome, Option<Trajectory>)>> = shared
+    let mut outcomes: Vec<Option<(IntegrationOutcome, Option<Arc<Trajectory>>)>> = shared
         .jobs
         .par_iter()
         .zip(uses.par_iter())
         .map(|(&(y0, record), &n)| {
-            let r = integrate_entry(&dynamics, pipeline, y0, record);
+            let (outcome, trajectory) = integrate_entry(&dynamics, pipeline, y0, record);
             progress.inc(n as u64);
-            Some(r)
+            Some((outcome, trajectory.map(Arc::new)))
         })
         .collect();
-    // Each member takes its integration's outcome: a copy while others still need it, the
-    // outcome itself for the last.
+    // Each member takes its integration's outcome: a copy (sharing the recorded trajectory) while
+    // others still need it, the outcome itself for the last.
     let results: Vec<MemberResult> = work
         .iter()
         .zip(&shared.job_of)

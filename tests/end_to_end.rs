@@ -244,4 +244,14 @@ slope_sigma = 0.2
         run.cases[0].members[1].member.weight,
         run.cases[1].members[1].member.weight
     );
+    // The recorded trajectories (MCAP is on by default) of coinciding members are one allocation,
+    // and it is what recording the member on its own gives.
+    let every = pipeline.file.outputs.mcap.decimation as usize;
+    for (a, b) in run.cases[0].members.iter().zip(&run.cases[1].members) {
+        let ta = a.trajectory.as_ref().expect("every member is recorded");
+        let tb = b.trajectory.as_ref().expect("every member is recorded");
+        assert!(std::sync::Arc::ptr_eq(ta, tb), "member {}", a.member.index);
+        let alone = pipeline::simulate_member(&dynamics, &pipeline, 0, &a.member, Some(every));
+        assert_eq!(**ta, *alone.trajectory.expect("recorded"));
+    }
 }

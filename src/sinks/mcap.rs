@@ -141,7 +141,7 @@ pub fn write_run(
         result.cases[ci]
             .members
             .iter()
-            .map(|m| m.trajectory.as_ref().map_or(0, Vec::len))
+            .map(|m| m.trajectory.as_ref().map_or(0, |t| t.len()))
             .sum()
     };
     let mut order: Vec<usize> = (0..result.cases.len()).collect();
@@ -268,7 +268,7 @@ impl<'a> Track<'a> {
         let samples = member
             .trajectory
             .as_deref()
-            .map(finite_prefix)
+            .map(|t| finite_prefix(t))
             .unwrap_or(&[]);
         let n = samples.len();
         let mut items = Vec::with_capacity(n + member.crossings.len() + 1);

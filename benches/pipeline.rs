@@ -5,13 +5,26 @@
 //! and computes the statistics; the output variants also write into a scratch directory. Last, the
 //! MCAP sink alone on the recorded trajectories (messages/s, MB/s, and its ratio to integration).
 
+use std::path::Path;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BatchSize, Bencher, Criterion, Throughput};
 use wavestrike::config::Pipeline;
 use wavestrike::output::{write_run, OutputDir};
-use wavestrike::pipeline::{run, RunOptions};
+use wavestrike::pipeline::{case_ensemble, run, RunOptions};
 use wavestrike::sinks::mcap;
+
+/// Time `write` into an empty `dir`, as a run writes: removing the last iteration's files (354 MB
+/// with full-rate MCAP, ~80 ms) is set-up, not the measured work.
+fn bench_into_empty_dir(b: &mut Bencher, dir: &Path, mut write: impl FnMut() -> usize) {
+    b.iter_batched(
+        || {
+            let _ = std::fs::remove_dir_all(dir);
+        },
+        |()| write(),
+        BatchSize::PerIteration,
+    )
+}
 
 fn variant(parquet: bool, mcap: bool) -> Pipeline {
     let mut p = Pipeline::embedded_default();
@@ -32,10 +45,12 @@ fn paper_run(c: &mut Criterion) {
         .map(|n| n.get())
         .unwrap_or(1);
     // Every iteration runs the whole ensemble: criterion reports members/s beside the time.
-    let members: u64 = run(&variant(false, false), &RunOptions::default())
-        .unwrap()
-        .members_integrated;
-    group.throughput(Throughput::Elements(members));
+    let members: usize = variant(false, false)
+        .cases
+        .iter()
+        .map(|c| case_ensemble(c).members.len())
+        .sum();
+    group.throughput(Throughput::Elements(members as u64));
     for threads in 1..=cores {
         let p = variant(false, false);
         let opts = RunOptions {
@@ -55,19 +70,11 @@ fn paper_run(c: &mut Criterion) {
         let opts = RunOptions::default();
         let out = scratch.path().join(name.replace(' ', "_"));
         group.bench_function(format!("{name}, all threads"), |b| {
-            // Removing the last iteration's files (354 MB with MCAP, ~80 ms) is set-up, not
-            // the run's work: a nightly run writes into a fresh directory.
-            b.iter_batched(
-                || {
-                    let _ = std::fs::remove_dir_all(&out);
-                },
-                |()| {
-                    let dir = OutputDir::prepare(&out, &p, opts.shard, true).unwrap();
-                    let result = run(&p, &opts).unwrap();
-                    write_run(&dir, &p, result).unwrap().footer.len()
-                },
-                BatchSize::PerIteration,
-            )
+            bench_into_empty_dir(b, &out, || {
+                let dir = OutputDir::prepare(&out, &p, opts.shard, true).unwrap();
+                let result = run(&p, &opts).unwrap();
+                write_run(&dir, &p, result).unwrap().footer.len()
+            })
         });
     }
     group.finish();
@@ -107,15 +114,9 @@ fn mcap_sink(c: &mut Criterion) {
     ] {
         group.throughput(throughput);
         group.bench_function(name, |b| {
-            // Each pass writes into an empty directory, as a run does: unlinking the previous
-            // pass's 354 MB is set-up, not the sink's work.
-            b.iter_batched(
-                || {
-                    let _ = std::fs::remove_dir_all(scratch.path().join(mcap::DIR));
-                },
-                |()| mcap::write_run(scratch.path(), &p, &result).unwrap().len(),
-                BatchSize::PerIteration,
-            )
+            bench_into_empty_dir(b, &scratch.path().join(mcap::DIR), || {
+                mcap::write_run(scratch.path(), &p, &result).unwrap().len()
+            })
         });
     }
     group.finish();

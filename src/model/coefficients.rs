@@ -3,7 +3,9 @@
 //! α is in radians; the numbers of the fit are named constants below, quoted from the paper.
 
 use serde::{Deserialize, Serialize};
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, PI};
+
+use super::kernels::{sin_pi, POW_0_2, POW_0_7, POW_1_8};
 
 /// Constants of the paper's eq 8 (C_d).
 pub const CD_BASE: f64 = 0.02;
@@ -73,14 +75,33 @@ pub fn theta(alpha: f64, p: f64) -> f64 {
     }
 }
 
+// The right-hand side evaluates these powers on every call through `kernels`, whose tables are
+// written for exactly these exponents.
+const _: () = assert!(
+    REYNOLDS_EXPONENT == 0.2 && THETA1_EXPONENT == 1.8 && THETA2_EXPONENT == 0.7,
+    "regenerate model::kernels for the new exponents"
+);
+
 /// θ1 of eq 12 (α ≤ π/2).
 pub fn theta1(alpha: f64) -> f64 {
-    PI * (2.0 * alpha / PI).max(0.0).powf(THETA1_EXPONENT)
+    PI * theta1_over_pi(alpha)
 }
 
 /// θ2 of eq 12 (α > π/2).
 pub fn theta2(alpha: f64) -> f64 {
-    2.0 * PI * (2.0 * alpha / PI - 1.0).max(0.0).powf(THETA2_EXPONENT)
+    PI * theta2_over_pi(alpha)
+}
+
+/// θ1/π = (2α/π)^1.8: the sine takes it as it is (sin θ1 = `sin_pi(θ1/π)`).
+#[inline(always)]
+fn theta1_over_pi(alpha: f64) -> f64 {
+    POW_1_8.pow((alpha * FRAC_2_PI).max(0.0))
+}
+
+/// θ2/π = 2 (2α/π − 1)^0.7.
+#[inline(always)]
+fn theta2_over_pi(alpha: f64) -> f64 {
+    2.0 * POW_0_7.pow((alpha * FRAC_2_PI - 1.0).max(0.0))
 }
 
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
@@ -100,7 +121,7 @@ pub fn paper_coefficients_with_trig(
     omega: f64,
     p: &CoefficientParams,
 ) -> Coefficients {
-    let q_r_02 = q_r.powf(REYNOLDS_EXPONENT);
+    let q_r_02 = POW_0_2.pow(q_r);
     let sin_2a = 2.0 * sin_a * cos_a;
     let omega_term = if omega != 0.0 {
         CD_OMEGA * omega * theta(alpha, p.theta_exponent).sin()
@@ -110,7 +131,7 @@ pub fn paper_coefficients_with_trig(
     let d = alpha - FRAC_PI_2;
     let cd = CD_BASE + CD_BROADSIDE * (-CD_BROADSIDE_WIDTH * d * d).exp() * q_r_02 + omega_term;
     let (cl, cm) = if alpha <= FRAC_PI_2 {
-        let cl = CL_NOSE * theta1(alpha).sin() * q_r_02;
+        let cl = CL_NOSE * sin_pi(theta1_over_pi(alpha)) * q_r_02;
         // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
         let re_factor = if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
             1.0 / q_r_02
@@ -119,9 +140,10 @@ pub fn paper_coefficients_with_trig(
         };
         (cl, CM_NOSE * sin_2a * re_factor * p.k_cm)
     } else {
-        let t2 = theta2(alpha);
-        let mut cl = CL_TAIL * t2.sin();
+        let t2_over_pi = theta2_over_pi(alpha);
+        let mut cl = CL_TAIL * sin_pi(t2_over_pi);
         if omega != 0.0 {
+            let t2 = PI * t2_over_pi;
             cl -= CL_TAIL_OMEGA
                 * omega
                 * q_r.powf(p.cl_omega_exponent)

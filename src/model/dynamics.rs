@@ -12,6 +12,7 @@ use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use super::coefficients::{
     paper_coefficients_with_trig, CoefficientModel, CoefficientParams, Coefficients,
 };
+use super::kernels::atan2_upper;
 use super::{AttackAngleConvention, BodyLength, ModelSwitches, OmegaMode, ReferenceArea};
 use crate::body::BodySpec;
 
@@ -293,8 +294,9 @@ impl Dynamics {
         }
         // α from the motion through the water w = u − V_w and the body axis scaled by |q|²
         // (no division, no normalisation: atan2 is scale-free), so that the chain
-        // atan2 → pow → sin, which bounds the cost of the right-hand side, starts without waiting
-        // for the speed's square root, 1/speed and the rotation matrix's 2/|q|².
+        // atan2 → power → sine (`kernels`), which bounds the cost of the right-hand side, starts
+        // without waiting for the speed's square root, 1/speed and the rotation matrix's 2/|q|²;
+        // `atan2_upper` does not wait for |cross|'s square root either.
         // atan2 keeps full precision near nose-first and tail-first, where acos loses it.
         let motion = -v_r;
         let (qw, qx, qy, qz) = (y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
@@ -306,8 +308,9 @@ impl Dynamics {
         );
         let cross_scaled = motion.cross(&axis_scaled);
         let dot_scaled = motion.dot(&axis_scaled);
-        let cross_norm_scaled = cross_scaled.norm();
-        let alpha_geom = cross_norm_scaled.atan2(dot_scaled);
+        let cross_sq_scaled = cross_scaled.norm_squared();
+        let cross_norm_scaled = cross_sq_scaled.sqrt();
+        let alpha_geom = atan2_upper(cross_norm_scaled, cross_sq_scaled, dot_scaled);
         // û (direction of the body's motion through the water), cos α, û × e and sin α, off
         // that chain.
         let inv_speed = 1.0 / speed;

@@ -6,6 +6,7 @@
 pub mod coefficients;
 pub mod dynamics;
 pub mod entry;
+pub mod kernels;
 
 use serde::{Deserialize, Serialize};
 

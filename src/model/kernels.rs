@@ -152,7 +152,8 @@ mod tests {
 
     #[test]
     fn estrin_sums_every_coefficient_once() {
-        // Σ 2^-i t^i for lengths 1..=20 against Horner's rule, at t where every term counts.
+        // Σ (1 + i) t^i for lengths 1 to 18 (odd and even, each depth of the tree) against
+        // Horner's rule, at a t where every term counts.
         fn check<const N: usize>() {
             let mut c = [0.0; N];
             for (i, ci) in c.iter_mut().enumerate() {
@@ -174,23 +175,44 @@ mod tests {
     }
 
     #[test]
-    fn exact_powers_come_back_to_the_last_place() {
-        // (w^b)^(a/b) = w^a for w whose powers are exact in doubles, including the binary
-        // exponents that b does not divide (each 2^(j/b) of the table is used).
+    fn exact_powers_come_back_within_the_stated_accuracy() {
+        // (w^b)^(a/b) = w^a, within the module's stated accuracy, for w = c 2^i whose powers are
+        // exact in doubles (c has at most five significant bits). The mantissas c are chosen so
+        // that the binary exponents of w^b cover every residue j of a·e modulo b: each 2^(j/b) of
+        // the tables is used.
+        const MANTISSAS: [f64; 10] = [
+            1.0, 1.125, 1.1875, 1.25, 1.375, 1.5, 1.5625, 1.625, 1.75, 1.875,
+        ];
+        fn residue(x: f64, numerator: i64, den: i64) -> i64 {
+            let e = (x.to_bits() >> MANTISSA_BITS) as i64 - EXPONENT_BIAS;
+            (numerator * e).rem_euclid(den)
+        }
+        let (mut fifths_0_2, mut fifths_1_8, mut tenths_0_7) =
+            ([false; 5], [false; 5], [false; 10]);
         for i in -60..=40 {
-            let w = 2f64.powi(i) * 1.5;
-            let within = |got: f64, want: f64, what: &str| {
-                assert!(
-                    rel_eps(got, want) <= 2.0,
-                    "{what}, w = {w}: {got} vs {want}"
-                )
-            };
-            within(POW_0_2.pow(w.powi(5)), w, "(w⁵)^0.2");
-            if w.powi(10) <= 1.0 {
-                within(POW_1_8.pow(w.powi(5)), w.powi(9), "(w⁵)^1.8");
-                within(POW_0_7.pow(w.powi(10)), w.powi(7), "(w¹⁰)^0.7");
+            for c in MANTISSAS {
+                let w = c * 2f64.powi(i);
+                let within = |got: f64, want: f64, what: &str| {
+                    assert!(
+                        rel_eps(got, want) <= 4.5,
+                        "{what}, w = {w}: {got} vs {want}"
+                    )
+                };
+                let w5 = w.powi(5);
+                within(POW_0_2.pow(w5), w, "(w⁵)^0.2");
+                fifths_0_2[residue(w5, 1, 5) as usize] = true;
+                let w10 = w.powi(10);
+                if w10 <= 1.0 {
+                    within(POW_1_8.pow(w5), w.powi(9), "(w⁵)^1.8");
+                    within(POW_0_7.pow(w10), w.powi(7), "(w¹⁰)^0.7");
+                    fifths_1_8[residue(w5, 9, 5) as usize] = true;
+                    tenths_0_7[residue(w10, 7, 10) as usize] = true;
+                }
             }
         }
+        assert!(fifths_0_2.iter().all(|&u| u), "x^0.2: {fifths_0_2:?}");
+        assert!(fifths_1_8.iter().all(|&u| u), "x^1.8: {fifths_1_8:?}");
+        assert!(tenths_0_7.iter().all(|&u| u), "x^0.7: {tenths_0_7:?}");
     }
 
     #[test]

@@ -6,7 +6,9 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use wavestrike::fixtures::{self, PAPER_DEPTHS_M};
-use wavestrike::integrate::{dopri_step, integrate, rk4_step, IntegratorSettings, Method};
+use wavestrike::integrate::{
+    dopri_step, integrate, rk4_step, DopriStages, IntegratorSettings, Method,
+};
 
 /// Length of the dependent chain of RHS calls, and the Euler step (s) that links each call to the
 /// next (short enough that the state stays that of the fixture).
@@ -43,11 +45,13 @@ fn core(c: &mut Criterion) {
         b.iter(|| rk4_step(&dynamics, black_box(&y0), black_box(&f0), 1e-4))
     });
     c.bench_function("dp54 step", |b| {
+        let mut stages: DopriStages = [f0; 7];
         b.iter(|| {
+            stages[0] = black_box(f0);
             dopri_step(
                 &dynamics,
                 black_box(&y0),
-                black_box(&f0),
+                &mut stages,
                 1e-4,
                 settings.rtol,
                 settings.atol,

@@ -358,77 +358,97 @@ const KINK_GROWTH: f64 = 2.0;
 /// ln 1e-4: floor of the previous error in the PI controller (Hairer's DOPRI5 `facold`).
 const LN_ERR_PREV_FLOOR: f64 = -9.210_340_371_976_182;
 
-/// One Dormand-Prince step: the 5th-order solution, its FSAL derivative, the stages for dense
-/// output and the scaled error norm (≤ 1 accepts).
+/// One Dormand-Prince trial: the 5th-order solution and the scaled error norm (≤ 1 accepts).
+/// Its stages stay in the caller's [`DopriStages`], where the next step and the dense output
+/// read them: a trial moves no stage.
+#[derive(Debug, Clone, Copy)]
 pub struct DopriStep {
     pub y1: State,
-    pub k: [State; 7],
     pub error_norm: f64,
 }
+
+/// The seven stage derivatives of a DP5(4) step: `[0]` = f(y) (given; FSAL from the step
+/// before), `[1..6]` the inner stages, `[6]` = f(y1).
+pub type DopriStages = [State; 7];
 
 #[inline]
 pub fn dopri_step<S: OdeSystem>(
     sys: &S,
     y: &State,
-    k1: &State,
+    k: &mut DopriStages,
     h: f64,
     rtol: f64,
     atol: f64,
 ) -> DopriStep {
-    let k2 = sys.rhs(&combine(y, h, [(A21, k1)]));
-    let k3 = sys.rhs(&combine(y, h, [(A31, k1), (A32, &k2)]));
-    let k4 = sys.rhs(&combine(y, h, [(A41, k1), (A42, &k2), (A43, &k3)]));
-    let k5 = sys.rhs(&combine(
+    k[1] = sys.rhs(&combine(y, h, [(A21, &k[0])]));
+    k[2] = sys.rhs(&combine(y, h, [(A31, &k[0]), (A32, &k[1])]));
+    k[3] = sys.rhs(&combine(y, h, [(A41, &k[0]), (A42, &k[1]), (A43, &k[2])]));
+    k[4] = sys.rhs(&combine(
         y,
         h,
-        [(A51, k1), (A52, &k2), (A53, &k3), (A54, &k4)],
+        [(A51, &k[0]), (A52, &k[1]), (A53, &k[2]), (A54, &k[3])],
     ));
-    let k6 = sys.rhs(&combine(
+    k[5] = sys.rhs(&combine(
         y,
         h,
-        [(A61, k1), (A62, &k2), (A63, &k3), (A64, &k4), (A65, &k5)],
+        [
+            (A61, &k[0]),
+            (A62, &k[1]),
+            (A63, &k[2]),
+            (A64, &k[3]),
+            (A65, &k[4]),
+        ],
     ));
     let y1 = combine(
         y,
         h,
-        [(A71, k1), (A73, &k3), (A74, &k4), (A75, &k5), (A76, &k6)],
+        [
+            (A71, &k[0]),
+            (A73, &k[2]),
+            (A74, &k[3]),
+            (A75, &k[4]),
+            (A76, &k[5]),
+        ],
     );
-    let k7 = sys.rhs(&y1);
+    k[6] = sys.rhs(&y1);
     let mut sum = 0.0;
     for i in 0..STATE_LEN {
-        let err = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+        let err = h
+            * (E1 * k[0][i]
+                + E3 * k[2][i]
+                + E4 * k[3][i]
+                + E5 * k[4][i]
+                + E6 * k[5][i]
+                + E7 * k[6][i]);
         let sc = atol + rtol * y[i].abs().max(y1[i].abs());
         sum += (err / sc) * (err / sc);
     }
     DopriStep {
         y1,
-        k: [*k1, k2, k3, k4, k5, k6, k7],
         error_norm: (sum / STATE_LEN as f64).sqrt(),
     }
 }
 
-impl DopriStep {
-    /// Coefficients of the 4th-order continuous extension over the step [t, t + h].
-    pub fn dense(&self, y0: &State, h: f64) -> [State; 5] {
-        let k = &self.k;
-        let mut r = [[0.0; STATE_LEN]; 5];
-        for i in 0..STATE_LEN {
-            let dy = self.y1[i] - y0[i];
-            let bspl = h * k[0][i] - dy;
-            r[0][i] = y0[i];
-            r[1][i] = dy;
-            r[2][i] = bspl;
-            r[3][i] = dy - h * k[6][i] - bspl;
-            r[4][i] = h
-                * (D1 * k[0][i]
-                    + D3 * k[2][i]
-                    + D4 * k[3][i]
-                    + D5 * k[4][i]
-                    + D6 * k[5][i]
-                    + D7 * k[6][i]);
-        }
-        r
+/// Coefficients of the 4th-order continuous extension over the step [t, t + h] from `y0` to
+/// `y1` with stages `k`.
+pub fn dopri_dense(k: &DopriStages, y0: &State, y1: &State, h: f64) -> [State; 5] {
+    let mut r = [[0.0; STATE_LEN]; 5];
+    for i in 0..STATE_LEN {
+        let dy = y1[i] - y0[i];
+        let bspl = h * k[0][i] - dy;
+        r[0][i] = y0[i];
+        r[1][i] = dy;
+        r[2][i] = bspl;
+        r[3][i] = dy - h * k[6][i] - bspl;
+        r[4][i] = h
+            * (D1 * k[0][i]
+                + D3 * k[2][i]
+                + D4 * k[3][i]
+                + D5 * k[4][i]
+                + D6 * k[5][i]
+                + D7 * k[6][i]);
     }
+    r
 }
 
 /// Integrate one member from `y0` until the deepest of `depths_m` (increasing, positive) is crossed
@@ -446,6 +466,8 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
     let mut t = 0.0;
     let mut y = y0;
     let mut f = sys.rhs(&y);
+    // The DP5(4) stages, reused by every trial (`stages[0]` is f at the step's start).
+    let mut stages: DopriStages = [[0.0; STATE_LEN]; 7];
     let mut evals: u64 = 1;
     let mut accepted: u64 = 0;
     let mut rejected: u64 = 0;
@@ -549,13 +571,14 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                 (y1n, f1, interp)
             }
             Method::Dp54 => {
-                let step = dopri_step(sys, &y, &f, step_h, settings.rtol, settings.atol);
+                stages[0] = f;
+                let step = dopri_step(sys, &y, &mut stages, step_h, settings.rtol, settings.atol);
                 evals += 6;
                 let err = step.error_norm;
                 // A trial across a kink is redone so that the kink is crossed by one short step
                 // centred on it, whatever its (there unreliable) error estimate says.
                 if settings.land_on_kinks && err.is_finite() {
-                    if let Some(theta) = kink_in_step(sys, &y, kink_g, &step, step_h) {
+                    if let Some(theta) = kink_in_step(sys, &y, kink_g, &stages, &step, step_h) {
                         let to_kink = theta * step_h;
                         let half = 0.5 * settings.kink_step_s;
                         let redo = if to_kink > half {
@@ -612,10 +635,10 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                 }
                 last_rejected = false;
                 let mut y1 = step.y1;
-                let f1 = step.k[6];
+                let f1 = stages[6];
                 let interp = if crossing_in_step(&y1, depths_m, next_depth) {
                     StepInterpolant::Dopri {
-                        coeffs: step.dense(&y, step_h),
+                        coeffs: dopri_dense(&stages, &y, &step.y1, step_h),
                     }
                 } else {
                     StepInterpolant::None
@@ -696,6 +719,7 @@ fn kink_in_step<S: OdeSystem>(
     sys: &S,
     y: &State,
     g0: Option<f64>,
+    stages: &DopriStages,
     step: &DopriStep,
     h: f64,
 ) -> Option<f64> {
@@ -706,7 +730,7 @@ fn kink_in_step<S: OdeSystem>(
         return None;
     }
     let interp = StepInterpolant::Dopri {
-        coeffs: step.dense(y, h),
+        coeffs: dopri_dense(stages, y, &step.y1, h),
     };
     let theta = bracketed_root(|th| sys.kink_function(&interp.eval(th)).unwrap_or(0.0));
     (theta > 0.0 && theta < 1.0).then_some(theta)

@@ -85,3 +85,50 @@ print(f"/// atan(z)/z on z ∈ [0, 1] in t = z² − 1/2 to degree 19: relative 
 print(f"const ATAN_OVER_Z: [f64; {len(c)}] = [")
 print(floats(c, "    "), end="")
 print("];")
+
+# sin(c·pi·x^p) on x in [2^low, 1), piecewise: each binade split into 2^PIECE_BITS equal pieces,
+# each a polynomial in d = x - (the piece's centre), so that the law's sine of a power is one
+# table lookup and one polynomial (the kernel takes the piece and its centre from x's bits).
+# Fitted in t = d / halfwidth (well conditioned), then scaled by halfwidth^-k, a power of two:
+# exact, so rounding before or after the scaling gives the same double.
+PIECE_BITS = 3
+
+
+def piecewise_sin_power(c, p, low, deg):
+    pieces, worst_rel, worst_abs = [], mp.mpf(0), mp.mpf(0)
+    for e in range(low, 0):
+        for j in range(2 ** PIECE_BITS):
+            hw = mp.mpf(2) ** (e - PIECE_BITS - 1)
+            centre = mp.mpf(2) ** e * (1 + mp.mpf(j) / 2 ** PIECE_BITS) + hw
+            f = lambda t, centre=centre, hw=hw: mp.sin(c * mp.pi * (centre + hw * t) ** p)
+            in_t = chebyshev_monomials(f, mp.mpf(-1), mp.mpf(1), deg, lambda t: t)
+            coeffs = [ck / hw ** k for k, ck in enumerate(in_t)]
+            rounded = [mp.mpf(float(ck)) for ck in coeffs]
+            for i in range(41):
+                d = hw * (mp.mpf(2 * i) / 40 - 1)
+                exact = mp.sin(c * mp.pi * (centre + d) ** p)
+                err = abs(sum(ck * d ** k for k, ck in enumerate(rounded)) - exact)
+                worst_abs = max(worst_abs, err)
+                if abs(exact) >= mp.mpf(1) / 10:
+                    worst_rel = max(worst_rel, err / abs(exact))
+            pieces.append(coeffs)
+    return pieces, worst_rel, worst_abs
+
+
+for name, c, num, den, low, deg in (("SIN_PI_POW_1_8", 1, 9, 5, -10, 11),
+                                     ("SIN_2PI_POW_0_7", 2, 7, 10, -10, 11)):
+    pieces, rel, ab = piecewise_sin_power(c, mp.mpf(num) / den, low, deg)
+    factor = f"{c}π" if c != 1 else "π"
+    print()
+    print(f"/// sin({factor} x^({num}/{den})) on x ∈ [2^{low}, 1): {len(pieces)} pieces of degree {deg} in "
+          f"d = x − centre: absolute error {mp.nstr(ab, 2)}, relative {mp.nstr(rel, 2)} where "
+          f"|sin| ≥ 0.1.")
+    print(f"pub const {name}: PiecewiseSine<{deg + 1}, {len(pieces)}> = PiecewiseSine {{")
+    print(f"    low_binade: {low},")
+    print("    pieces: [")
+    for coeffs in pieces:
+        print("        [")
+        print(floats(coeffs, "            "), end="")
+        print("        ],")
+    print("    ],")
+    print("};")

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, PI};
 
-use super::kernels::{sin_pi, POW_0_2, POW_0_7, POW_1_8};
+use super::kernels::{sin_pi, POW_0_2, POW_0_7, POW_1_8, SIN_2PI_POW_0_7, SIN_PI_POW_1_8};
 
 /// Constants of the paper's eq 8 (C_d).
 pub const CD_BASE: f64 = 0.02;
@@ -104,6 +104,23 @@ fn theta2_over_pi(alpha: f64) -> f64 {
     2.0 * POW_0_7.pow((alpha * FRAC_2_PI - 1.0).max(0.0))
 }
 
+/// sin θ1 = sin(π (2α/π)^1.8), by the fused kernel where it has a piece (2α/π ∈ [2⁻¹⁰, 1)),
+/// else as the power and then the sine.
+#[inline(always)]
+fn sin_theta1(alpha: f64) -> f64 {
+    SIN_PI_POW_1_8
+        .eval(alpha * FRAC_2_PI)
+        .unwrap_or_else(|| sin_pi(theta1_over_pi(alpha)))
+}
+
+/// sin θ2 = sin(2π (2α/π − 1)^0.7), the same way (2α/π − 1 ∈ [2⁻¹⁰, 1)).
+#[inline(always)]
+fn sin_theta2(alpha: f64) -> f64 {
+    SIN_2PI_POW_0_7
+        .eval(alpha * FRAC_2_PI - 1.0)
+        .unwrap_or_else(|| sin_pi(theta2_over_pi(alpha)))
+}
+
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
 /// and rotation rate Ω (A6), with the fit multipliers applied.
 pub fn paper_coefficients(alpha: f64, q_r: f64, omega: f64, p: &CoefficientParams) -> Coefficients {
@@ -131,7 +148,7 @@ pub fn paper_coefficients_with_trig(
     let d = alpha - FRAC_PI_2;
     let cd = CD_BASE + CD_BROADSIDE * (-CD_BROADSIDE_WIDTH * d * d).exp() * q_r_02 + omega_term;
     let (cl, cm) = if alpha <= FRAC_PI_2 {
-        let cl = CL_NOSE * sin_pi(theta1_over_pi(alpha)) * q_r_02;
+        let cl = CL_NOSE * sin_theta1(alpha) * q_r_02;
         // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
         let re_factor = if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
             1.0 / q_r_02
@@ -140,10 +157,9 @@ pub fn paper_coefficients_with_trig(
         };
         (cl, CM_NOSE * sin_2a * re_factor * p.k_cm)
     } else {
-        let t2_over_pi = theta2_over_pi(alpha);
-        let mut cl = CL_TAIL * sin_pi(t2_over_pi);
+        let mut cl = CL_TAIL * sin_theta2(alpha);
         if omega != 0.0 {
-            let t2 = PI * t2_over_pi;
+            let t2 = theta2(alpha);
             cl -= CL_TAIL_OMEGA
                 * omega
                 * q_r.powf(p.cl_omega_exponent)

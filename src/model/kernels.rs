@@ -9,7 +9,11 @@
 //! evaluated in Estrin's scheme (a tree of depth log₂ of its length, not a chain of one
 //! multiply-add per term). The sines' arguments are π times [0, 2], folded exactly onto
 //! [0, π/2] and evaluated the same way, and α itself comes from an atan2 of the same kind (α is
-//! where the chain starts). No FMA (outputs must not depend on the CPU).
+//! where the chain starts). The sine of a power, sin θ1 and sin θ2 as functions of 2α/π and
+//! 2α/π − 1, is one kernel ([`PiecewiseSine`]) wherever that argument lies in [2⁻¹⁰, 1): a
+//! polynomial per eighth of a binade, picked and centred by the argument's bits, so the chain
+//! waits for one table lookup and one polynomial instead of a power and then a sine (the power
+//! and sine kernels serve the rest of the range). No FMA (outputs must not depend on the CPU).
 //!
 //! The tables are Chebyshev interpolants computed in 50-digit arithmetic
 //! (`docs/kernels/fit_coefficients.py` regenerates `kernel_tables.rs`; `tests/kernel_tables.rs`
@@ -17,8 +21,12 @@
 //! relative error at most 3.7, 4.3 and 3.0 × 2⁻⁵² for x^0.2 (x ∈ e^±14), x^1.8 and x^0.7
 //! (x ∈ [e^−40, 1]), 2.7 × 2⁻⁵² for sin πy (y ∈ [0, 2]) and 1.7 × 2⁻⁵² for atan2 (the upper
 //! half-plane), against libm's < 1: ten orders of magnitude below anything the integration
-//! resolves. (`powf(x, 1.8)` raises to the double nearest 1.8, which is not 9/5; the kernels
-//! follow the paper's exponents.) The unit tests hold them to `powf`, `sin` and `atan2`.
+//! resolves. The piecewise sines' polynomials, evaluated exactly, are within 5.7 × 10⁻¹⁷
+//! absolutely (the rounding of their constant terms) and 1.0 × 10⁻¹⁶ relatively where
+//! |sin| ≥ 0.1; in doubles they agree with the power-then-sine path to within 3 × 2⁻⁵² of
+//! |sin| plus the part of the power's rounding the sine passes on. (`powf(x, 1.8)` raises to
+//! the double nearest 1.8, which is not 9/5; the kernels follow the paper's exponents.) The
+//! unit tests hold them to `powf`, `sin` and `atan2`.
 
 include!("kernel_tables.rs");
 
@@ -91,6 +99,41 @@ pub fn atan2_upper(y: f64, y_sq: f64, x: f64) -> f64 {
         (false, false) => std::f64::consts::PI - base,
         (true, true) => std::f64::consts::FRAC_PI_2 - base,
         (true, false) => std::f64::consts::FRAC_PI_2 + base,
+    }
+}
+
+/// Bits of the mantissa that pick a piece of a [`PiecewiseSine`] within its binade (8 pieces).
+const PIECE_BITS: u32 = 3;
+/// Shift from a double's bits to its piece within the binade (exponent and top mantissa bits).
+const PIECE_SHIFT: u32 = MANTISSA_BITS - PIECE_BITS;
+
+/// sin(c π x^p) for x ∈ [2^`low_binade`, 1), the law's sine of a power fused into one kernel:
+/// each binade is cut into 2^PIECE_BITS equal pieces, each with a polynomial in d = x − (its
+/// centre). The piece and its centre come from x's bits, so the whole kernel is one table
+/// lookup and one Estrin polynomial instead of a power followed by a sine (this is the longest
+/// chain of the right-hand side). Outside its range it returns `None`, for the caller's
+/// power-then-sine path.
+#[derive(Debug)]
+pub struct PiecewiseSine<const N: usize, const PIECES: usize> {
+    pub low_binade: i64,
+    pub pieces: [[f64; N]; PIECES],
+}
+
+impl<const N: usize, const PIECES: usize> PiecewiseSine<N, PIECES> {
+    #[inline(always)]
+    pub fn eval(&self, x: f64) -> Option<f64> {
+        let low_bits = ((self.low_binade + EXPONENT_BIAS) as u64) << MANTISSA_BITS;
+        // The table has a piece for every 2^PIECE_BITS-th of each binade from 2^low to 1, so one
+        // unsigned comparison rejects x < 2^low, x ≥ 1, negatives and NaN.
+        let piece = (x.to_bits().wrapping_sub(low_bits) >> PIECE_SHIFT) as usize;
+        if piece >= PIECES {
+            return None;
+        }
+        // The centre keeps x's sign, exponent and top PIECE_BITS mantissa bits and sets the next
+        // one; x − centre is exact (both lie in one binade).
+        let keep = !((1u64 << PIECE_SHIFT) - 1);
+        let centre = f64::from_bits((x.to_bits() & keep) | (1u64 << (PIECE_SHIFT - 1)));
+        Some(estrin(&self.pieces[piece], x - centre))
     }
 }
 
@@ -281,6 +324,64 @@ mod tests {
         assert_eq!(atan2_upper(0.0, 0.0, 0.0), 0.0);
         assert_eq!(atan2_upper(1e-200, 1e-400, 3e-200), 1e-200f64.atan2(3e-200));
         assert!(atan2_upper(f64::NAN, f64::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn piecewise_sines_cover_their_range_and_agree_with_the_power_then_the_sine() {
+        // Each table has one piece per eighth of every binade from 2^low to 1.
+        assert_eq!(
+            SIN_PI_POW_1_8.pieces.len() as i64,
+            -SIN_PI_POW_1_8.low_binade << PIECE_BITS
+        );
+        assert_eq!(
+            SIN_2PI_POW_0_7.pieces.len() as i64,
+            -SIN_2PI_POW_0_7.low_binade << PIECE_BITS
+        );
+        // Against sin_pi of the power kernels, each within a few 2⁻⁵² of exact: the error allowed
+        // is a few 2⁻⁵² of |sin πy| plus as much of y's rounding as the sine passes on,
+        // π y |cos πy| (large near its zeros, y = 1 for both and y = 1/2 for the second).
+        let n = 200_000;
+        let mut worst = [0.0f64; 2];
+        for i in 0..n {
+            // Log-spaced over [2⁻¹⁰, 1) and then uniform, to weigh every binade and the top one.
+            let x = if i % 2 == 0 {
+                (2f64.powi(-10).ln() * (1.0 - i as f64 / n as f64)).exp()
+            } else {
+                i as f64 / n as f64
+            };
+            let cases = [
+                (SIN_PI_POW_1_8.eval(x), POW_1_8.pow(x)),
+                (SIN_2PI_POW_0_7.eval(x), 2.0 * POW_0_7.pow(x)),
+            ];
+            for (k, (got, y)) in cases.into_iter().enumerate() {
+                if x < 2f64.powi(-10) {
+                    assert_eq!(got, None, "x = {x:e} is outside table {k}");
+                    continue;
+                }
+                let got = got.unwrap_or_else(|| panic!("x = {x:e} is inside table {k}"));
+                let want = sin_pi(y);
+                let scale = want.abs() + PI * y * (PI * y).cos().abs();
+                worst[k] = worst[k].max((got - want).abs() / (scale * f64::EPSILON));
+            }
+        }
+        assert!(
+            worst.iter().all(|&w| w <= 4.0),
+            "worst errors (x^1.8, x^0.7 tables): {worst:?} × 2⁻⁵²"
+        );
+        // Outside the range: the caller's path.
+        for x in [
+            0.0,
+            2f64.powi(-10) * (1.0 - f64::EPSILON),
+            1.0,
+            1.5,
+            -0.5,
+            f64::NAN,
+        ] {
+            assert_eq!(SIN_PI_POW_1_8.eval(x), None, "x = {x}");
+            assert_eq!(SIN_2PI_POW_0_7.eval(x), None, "x = {x}");
+        }
+        assert!(SIN_PI_POW_1_8.eval(2f64.powi(-10)).is_some());
+        assert!(SIN_PI_POW_1_8.eval(1.0 - f64::EPSILON / 2.0).is_some());
     }
 
     #[test]

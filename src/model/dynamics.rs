@@ -294,7 +294,7 @@ impl Dynamics {
         }
         // α from the motion through the water w = u − V_w and the body axis scaled by |q|²
         // (no division, no normalisation: atan2 is scale-free), so that the chain
-        // atan2 → power → sine (`kernels`), which bounds the cost of the right-hand side, starts
+        // atan2 → sine of a power (`kernels`), which bounds the cost of the right-hand side, starts
         // without waiting for the speed's square root, 1/speed and the rotation matrix's 2/|q|²;
         // `atan2_upper` does not wait for |cross|'s square root either.
         // atan2 keeps full precision near nose-first and tail-first, where acos loses it.

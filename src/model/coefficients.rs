@@ -138,6 +138,59 @@ pub fn paper_coefficients_with_trig(
     omega: f64,
     p: &CoefficientParams,
 ) -> Coefficients {
+    paper_coefficient_terms(alpha, sin_a, cos_a, q_r, omega, p).coefficients()
+}
+
+/// The coefficients with the two factors of the law that take longest to compute kept apart:
+/// C_d = `cd_steady` + `cd_per_gauss` · `gauss` (the broadside Gaussian e^(−2(α − π/2)²)) and
+/// C_l = `cl_steady` + `cl_per_sine` · `sine` (sin θ1 or sin θ2). Everything else is ready
+/// long before those two, so the right-hand side multiplies them into the forces last and the
+/// chain from α to the acceleration is two operations past them instead of six to ten.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoefficientTerms {
+    pub cd_steady: f64,
+    pub cd_per_gauss: f64,
+    pub gauss: f64,
+    pub cl_steady: f64,
+    pub cl_per_sine: f64,
+    pub sine: f64,
+    pub cm: f64,
+}
+
+impl CoefficientTerms {
+    /// Constant coefficients (no Gaussian, no sine).
+    pub fn constant(c: Coefficients) -> CoefficientTerms {
+        CoefficientTerms {
+            cd_steady: c.cd,
+            cd_per_gauss: 0.0,
+            gauss: 0.0,
+            cl_steady: c.cl,
+            cl_per_sine: 0.0,
+            sine: 0.0,
+            cm: c.cm,
+        }
+    }
+
+    #[inline(always)]
+    pub fn coefficients(&self) -> Coefficients {
+        Coefficients {
+            cd: self.cd_steady + self.cd_per_gauss * self.gauss,
+            cl: self.cl_steady + self.cl_per_sine * self.sine,
+            cm: self.cm,
+        }
+    }
+}
+
+/// [`paper_coefficients_with_trig`] as [`CoefficientTerms`], for the right-hand side.
+#[inline(always)]
+pub fn paper_coefficient_terms(
+    alpha: f64,
+    sin_a: f64,
+    cos_a: f64,
+    q_r: f64,
+    omega: f64,
+    p: &CoefficientParams,
+) -> CoefficientTerms {
     let q_r_02 = POW_0_2.pow(q_r);
     let sin_2a = 2.0 * sin_a * cos_a;
     let omega_term = if omega != 0.0 {
@@ -146,32 +199,41 @@ pub fn paper_coefficients_with_trig(
         0.0
     };
     let d = alpha - FRAC_PI_2;
-    let cd = CD_BASE + CD_BROADSIDE * (-CD_BROADSIDE_WIDTH * d * d).exp() * q_r_02 + omega_term;
-    let (cl, cm) = if alpha <= FRAC_PI_2 {
-        let cl = CL_NOSE * sin_theta1(alpha) * q_r_02;
+    let gauss = (-CD_BROADSIDE_WIDTH * d * d).exp();
+    let (sine, cl_per_sine, cl_steady, cm) = if alpha <= FRAC_PI_2 {
         // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
         let re_factor = if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
             1.0 / q_r_02
         } else {
             q_r.powf(p.cm_nose_reynolds_exponent)
         };
-        (cl, CM_NOSE * sin_2a * re_factor * p.k_cm)
+        (
+            sin_theta1(alpha),
+            CL_NOSE * q_r_02,
+            0.0,
+            CM_NOSE * sin_2a * re_factor * p.k_cm,
+        )
     } else {
-        let mut cl = CL_TAIL * sin_theta2(alpha);
-        if omega != 0.0 {
+        let spin_lift = if omega != 0.0 {
             let t2 = theta2(alpha);
-            cl -= CL_TAIL_OMEGA
+            -CL_TAIL_OMEGA
                 * omega
                 * q_r.powf(p.cl_omega_exponent)
-                * t2.powf(CL_TAIL_THETA_POWER).sin();
-        }
+                * t2.powf(CL_TAIL_THETA_POWER).sin()
+        } else {
+            0.0
+        };
         // Exponent 0.5 of eq 10: a square root.
         let cm = CM_TAIL * sin_2a * q_r.sqrt() * p.k_cm_tail;
-        (cl, cm)
+        (sin_theta2(alpha), CL_TAIL, spin_lift, cm)
     };
-    Coefficients {
-        cd: cd * p.k_cd,
-        cl: cl * p.k_cl,
+    CoefficientTerms {
+        cd_steady: (CD_BASE + omega_term) * p.k_cd,
+        cd_per_gauss: CD_BROADSIDE * q_r_02 * p.k_cd,
+        gauss,
+        cl_steady: cl_steady * p.k_cl,
+        cl_per_sine: cl_per_sine * p.k_cl,
+        sine,
         cm,
     }
 }

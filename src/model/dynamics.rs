@@ -10,7 +10,7 @@
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 use super::coefficients::{
-    paper_coefficients_with_trig, CoefficientModel, CoefficientParams, Coefficients,
+    paper_coefficient_terms, CoefficientModel, CoefficientParams, CoefficientTerms, Coefficients,
 };
 use super::kernels::atan2_upper;
 use super::{AttackAngleConvention, BodyLength, ModelSwitches, OmegaMode, ReferenceArea};
@@ -132,6 +132,25 @@ pub struct Diagnostics {
     /// Torques in E (N m).
     pub hydro_torque_nm: Vector3<f64>,
     pub buoyancy_torque_nm: Vector3<f64>,
+}
+
+/// The net force (N) as `steady_n` + `gauss` · `per_gauss_n` + `sine` · `per_sine_n`: the two
+/// factors of the coefficient law that arrive last (see [`CoefficientTerms`]) are multiplied in
+/// last, so the right-hand side's acceleration waits two operations past them.
+#[derive(Debug, Clone, Copy)]
+struct ForceParts {
+    steady_n: Vector3<f64>,
+    gauss: f64,
+    per_gauss_n: Vector3<f64>,
+    sine: f64,
+    per_sine_n: Vector3<f64>,
+}
+
+impl ForceParts {
+    #[inline(always)]
+    fn total_n(&self) -> Vector3<f64> {
+        self.steady_n + self.gauss * self.per_gauss_n + self.sine * self.per_sine_n
+    }
 }
 
 /// The model with every constant precomputed from a body and the switches.
@@ -256,11 +275,12 @@ impl Dynamics {
     /// Forces, torques and coefficients at a state.
     #[inline]
     pub fn diagnostics(&self, y: &State) -> Diagnostics {
-        self.diagnostics_with_rotation(y, &rotation_matrix(y))
+        self.loads(y, &rotation_matrix(y)).0
     }
 
+    /// The diagnostics and the net force in the form the right-hand side adds up.
     #[inline(always)]
-    fn diagnostics_with_rotation(&self, y: &State, rot: &Matrix3<f64>) -> Diagnostics {
+    fn loads(&self, y: &State, rot: &Matrix3<f64>) -> (Diagnostics, ForceParts) {
         let e = rot.column(0).into_owned();
         let omega = angular_velocity(y);
         let v_r = self.water_velocity - velocity(y);
@@ -274,7 +294,14 @@ impl Dynamics {
         };
         let zero = Vector3::zeros();
         if !self.switches.hydrodynamic_forces || speed <= 0.0 {
-            return Diagnostics {
+            let parts = ForceParts {
+                steady_n: weight_buoyancy_n,
+                gauss: 0.0,
+                per_gauss_n: zero,
+                sine: 0.0,
+                per_sine_n: zero,
+            };
+            let d = Diagnostics {
                 attack_angle_rad: 0.0,
                 speed_through_water_mps: speed,
                 reynolds: speed * self.reynolds_per_speed,
@@ -291,6 +318,7 @@ impl Dynamics {
                 hydro_torque_nm: zero,
                 buoyancy_torque_nm,
             };
+            return (d, parts);
         }
         // α from the motion through the water w = u − V_w and the body axis scaled by |q|²
         // (no division, no normalisation: atan2 is scale-free), so that the chain
@@ -331,7 +359,7 @@ impl Dynamics {
             OmegaMode::TurnRateNondimensional => omega.norm() * self.body_length_m / speed,
         };
         let c = match self.switches.coefficients {
-            CoefficientModel::Paper => paper_coefficients_with_trig(
+            CoefficientModel::Paper => paper_coefficient_terms(
                 alpha,
                 sin_a,
                 cos_alpha,
@@ -339,7 +367,9 @@ impl Dynamics {
                 omega_param,
                 &self.coeff_params,
             ),
-            CoefficientModel::Constant { cd, cl, cm } => Coefficients { cd, cl, cm },
+            CoefficientModel::Constant { cd, cl, cm } => {
+                CoefficientTerms::constant(Coefficients { cd, cl, cm })
+            }
         };
         // Partial immersion (issue 9 knob): hydrodynamic loads grow with the wetted depth.
         let wetted = if self.immersion_length_m > 0.0 {
@@ -349,52 +379,70 @@ impl Dynamics {
         };
         let dyn_pressure_area = wetted * self.half_rho_area * speed; // ½ρAU
                                                                      // F_d = ½ ρ C_d A U V_r: along V_r, against the motion.
-        let drag_n = dyn_pressure_area * c.cd * v_r;
-        let (lift_n, hydro_torque_nm) = if sin_a < self.switches.lift_direction_threshold {
-            (zero, zero)
-        } else {
-            let inv_sin_a = 1.0 / sin_a;
-            // n_l: component of e perpendicular to û, on the nose side.
-            let n_l = (e - cos_a * u_hat) * inv_sin_a;
-            // n_m = unit(û × e): positive C_m turns e away from û (broadside-stable, s_M = +1).
-            let n_m = cross * inv_sin_a;
-            let q_dyn = dyn_pressure_area * speed; // ½ρAU²
-            (
-                q_dyn * c.cl * n_l,
-                self.torque_sign * q_dyn * c.cm * self.torque_arm_m * n_m,
-            )
+        let drag_steady_n = (dyn_pressure_area * c.cd_steady) * v_r;
+        let drag_per_gauss_n = (dyn_pressure_area * c.cd_per_gauss) * v_r;
+        let (lift_steady_n, lift_per_sine_n, hydro_torque_nm) =
+            if sin_a < self.switches.lift_direction_threshold {
+                (zero, zero, zero)
+            } else {
+                let inv_sin_a = 1.0 / sin_a;
+                // n_l: component of e perpendicular to û, on the nose side.
+                let n_l = (e - cos_a * u_hat) * inv_sin_a;
+                // n_m = unit(û × e): positive C_m turns e away from û (broadside-stable, s_M = +1).
+                let n_m = cross * inv_sin_a;
+                let q_dyn = dyn_pressure_area * speed; // ½ρAU²
+                (
+                    (q_dyn * c.cl_steady) * n_l,
+                    (q_dyn * c.cl_per_sine) * n_l,
+                    self.torque_sign * q_dyn * c.cm * self.torque_arm_m * n_m,
+                )
+            };
+        let parts = ForceParts {
+            steady_n: weight_buoyancy_n + drag_steady_n + lift_steady_n,
+            gauss: c.gauss,
+            per_gauss_n: drag_per_gauss_n,
+            sine: c.sine,
+            per_sine_n: lift_per_sine_n,
         };
-        Diagnostics {
+        let drag_n = drag_steady_n + c.gauss * drag_per_gauss_n;
+        let lift_n = lift_steady_n + c.sine * lift_per_sine_n;
+        let d = Diagnostics {
             attack_angle_rad: alpha_geom,
             speed_through_water_mps: speed,
             reynolds: speed * self.reynolds_per_speed,
             omega_param,
-            coefficients: c,
+            coefficients: c.coefficients(),
             axis: e,
             drag_n,
             lift_n,
             weight_buoyancy_n,
             hydro_torque_nm,
             buoyancy_torque_nm,
-        }
+        };
+        (d, parts)
     }
 
     /// dy/dt at state y (the model is autonomous).
     #[inline]
     pub fn rhs(&self, y: &State) -> State {
         let rot = rotation_matrix(y);
-        let d = self.diagnostics_with_rotation(y, &rot);
+        let (d, parts) = self.loads(y, &rot);
         let q = Quaternion::new(y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
         let omega = angular_velocity(y);
-        let force = d.weight_buoyancy_n + d.drag_n + d.lift_n;
         // With added mass the body-frame Kirchhoff equations hold: M (du_b/dt) + ω × (M u_b) = F_b,
         // with M = diag(m + m_a1, m + m_a2, m + m_a2), and the Munk moment −u_b × (M u_b) joins
         // the torque. Without it (D0) this is m du/dt = F exactly.
         let (accel, munk_b) = match self.added_mass {
-            None => (force * self.inv_mass_kg, None),
+            // The coefficient law's two late factors times force/m, added last.
+            None => (
+                parts.steady_n * self.inv_mass_kg
+                    + parts.gauss * (parts.per_gauss_n * self.inv_mass_kg)
+                    + parts.sine * (parts.per_sine_n * self.inv_mass_kg),
+                None,
+            ),
             Some((ma1, ma2)) => {
                 let u_b = rot.tr_mul(&(velocity(y) - self.water_velocity));
-                let f_b = rot.tr_mul(&force);
+                let f_b = rot.tr_mul(&parts.total_n());
                 let m_diag =
                     Vector3::new(self.mass_kg + ma1, self.mass_kg + ma2, self.mass_kg + ma2);
                 let mu = m_diag.component_mul(&u_b);
@@ -436,5 +484,70 @@ impl Dynamics {
             dw.y,
             dw.z,
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fixtures;
+
+    /// States over every attack angle, either side of broadside, spinning or not.
+    fn states() -> Vec<State> {
+        let mut out = Vec::new();
+        for i in 0..=36 {
+            let pitch = std::f64::consts::PI * i as f64 / 36.0;
+            for (yaw, spin) in [(0.0, 0.0f64), (0.7, 3.0), (-2.1, -40.0)] {
+                let q = UnitQuaternion::from_euler_angles(0.3 * spin.signum(), pitch, yaw);
+                out.push(make_state(
+                    Vector3::new(1.0, -2.0, -30.0),
+                    Vector3::new(40.0, 5.0, -250.0),
+                    q,
+                    Vector3::new(spin, 0.8, -1.3),
+                ));
+            }
+        }
+        out
+    }
+
+    fn assert_acceleration_is_net_force_over_mass(dynamics: &Dynamics) {
+        for y in states() {
+            let d = dynamics.diagnostics(&y);
+            let force = d.weight_buoyancy_n + d.drag_n + d.lift_n;
+            let expect = force / dynamics.mass_kg();
+            let dy = dynamics.rhs(&y);
+            let got = Vector3::new(dy[VEL], dy[VEL + 1], dy[VEL + 2]);
+            // The right-hand side adds the law's late factors last: the same sum in another
+            // order, so equal to round-off of the largest force.
+            let scale = (d.weight_buoyancy_n.norm() + d.drag_n.norm() + d.lift_n.norm())
+                / dynamics.mass_kg();
+            assert!(
+                (got - expect).norm() <= 1e-14 * scale,
+                "α = {}: {got:?} vs {expect:?}",
+                d.attack_angle_rad
+            );
+        }
+    }
+
+    #[test]
+    fn acceleration_is_the_diagnostics_net_force_over_the_mass() {
+        assert_acceleration_is_net_force_over_mass(&fixtures::d0_dynamics());
+        let body = BodySpec::preset("mk84").expect("preset");
+        for switches in [
+            ModelSwitches {
+                omega_mode: OmegaMode::TurnRate,
+                ..Default::default()
+            },
+            ModelSwitches {
+                coefficients: CoefficientModel::Constant {
+                    cd: 0.3,
+                    cl: 0.2,
+                    cm: 0.05,
+                },
+                ..Default::default()
+            },
+        ] {
+            assert_acceleration_is_net_force_over_mass(&Dynamics::new(&body, &switches));
+        }
     }
 }

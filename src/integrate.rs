@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::model::dynamics::{normalise_quaternion, Dynamics, State, POS, STATE_LEN};
-use crate::slicing::{bracketed_root, locate_crossing, DepthCrossing, StepInterpolant};
+use crate::slicing::{bracketed_root_within, locate_crossing, DepthCrossing, StepInterpolant};
 
 /// A system of 13 first-order ODEs in the layout of [`State`].
 pub trait OdeSystem {
@@ -284,13 +284,20 @@ fn is_finite(y: &State) -> bool {
 /// y + h Σ c_i k_i.
 #[inline(always)]
 fn combine<const N: usize>(y: &State, h: f64, terms: [(f64, &State); N]) -> State {
+    // The last stage is the one just computed: everything else is summed while it is being
+    // computed, and it joins with one multiply and one add.
+    let (c_last, k_last) = terms[N - 1];
+    let h_last = h * c_last;
     let mut out = *y;
     for i in 0..STATE_LEN {
-        let mut acc = 0.0;
-        for (c, k) in terms.iter() {
-            acc += c * k[i];
+        if N > 1 {
+            let mut acc = 0.0;
+            for (c, k) in &terms[..N - 1] {
+                acc += c * k[i];
+            }
+            out[i] += h * acc;
         }
-        out[i] += h * acc;
+        out[i] += h_last * k_last[i];
     }
     out
 }
@@ -355,16 +362,35 @@ const D7: f64 = 69997945.0 / 29380423.0;
 /// against the distance to the singularity.
 const KINK_GROWTH: f64 = 2.0;
 
+/// How closely a kink is located, as a fraction of the kink step: the crossing step is centred on
+/// it to this fraction (the root search stops there instead of at the last bits).
+const KINK_LOCATION_TOLERANCE: f64 = 1e-3;
+
 /// ln 1e-4: floor of the previous error in the PI controller (Hairer's DOPRI5 `facold`).
 const LN_ERR_PREV_FLOOR: f64 = -9.210_340_371_976_182;
 
-/// One Dormand-Prince trial: the 5th-order solution and the scaled error norm (≤ 1 accepts).
+/// Floor of the error's mean square in the PI controller: (1e-10)², Hairer's DOPRI5 floor of
+/// the norm, so that an exact step grows by the growth cap rather than to infinity.
+const ERR_MEAN_SQUARE_FLOOR: f64 = 1e-20;
+
+/// One Dormand-Prince trial: the 5th-order solution and the mean square of the scaled error
+/// (≤ 1 accepts; its square root is Hairer's RMS error norm, which the controller never needs:
+/// the next step's size waits for it, so it skips the square root).
 /// Its stages stay in the caller's [`DopriStages`], where the next step and the dense output
 /// read them: a trial moves no stage.
 #[derive(Debug, Clone, Copy)]
 pub struct DopriStep {
     pub y1: State,
-    pub error_norm: f64,
+    pub error_mean_square: f64,
+}
+
+/// Σ v_i as a balanced tree: 4 additions deep instead of 12 in a row (the error norm is on the
+/// path from a trial's last stage to the next trial's first).
+#[inline(always)]
+fn tree_sum(v: &State) -> f64 {
+    const _: () = assert!(STATE_LEN == 13, "tree_sum adds 13 terms");
+    let pairs: [f64; 6] = std::array::from_fn(|i| v[2 * i] + v[2 * i + 1]);
+    ((pairs[0] + pairs[1]) + (pairs[2] + pairs[3])) + ((pairs[4] + pairs[5]) + v[12])
 }
 
 /// The seven stage derivatives of a DP5(4) step: `[0]` = f(y) (given; FSAL from the step
@@ -410,22 +436,23 @@ pub fn dopri_step<S: OdeSystem>(
             (A76, &k[5]),
         ],
     );
-    k[6] = sys.rhs(&y1);
-    let mut sum = 0.0;
+    // The scales and the error's first five terms are ready before the last stage is.
+    let mut inv_scale = [0.0; STATE_LEN];
+    let mut err_early = [0.0; STATE_LEN];
     for i in 0..STATE_LEN {
-        let err = h
-            * (E1 * k[0][i]
-                + E3 * k[2][i]
-                + E4 * k[3][i]
-                + E5 * k[4][i]
-                + E6 * k[5][i]
-                + E7 * k[6][i]);
-        let sc = atol + rtol * y[i].abs().max(y1[i].abs());
-        sum += (err / sc) * (err / sc);
+        inv_scale[i] = 1.0 / (atol + rtol * y[i].abs().max(y1[i].abs()));
+        err_early[i] =
+            h * (E1 * k[0][i] + E3 * k[2][i] + E4 * k[3][i] + E5 * k[4][i] + E6 * k[5][i]);
     }
+    k[6] = sys.rhs(&y1);
+    let h_e7 = h * E7;
+    let squares: State = std::array::from_fn(|i| {
+        let scaled = (err_early[i] + h_e7 * k[6][i]) * inv_scale[i];
+        scaled * scaled
+    });
     DopriStep {
         y1,
-        error_norm: (sum / STATE_LEN as f64).sqrt(),
+        error_mean_square: tree_sum(&squares) * (1.0 / STATE_LEN as f64),
     }
 }
 
@@ -535,8 +562,11 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
             );
         }
         let step_h = h.min(stop.max_time_s - t);
-        // Take one step; on acceptance we have y1, f1 and a way to build the interpolant.
-        let (y1, f1, interp) = match settings.method {
+        // Take one step; on acceptance we have y1, f1 and, in `stages` (DP5(4)) or in y, f, y1,
+        // f1 (RK4), what the step's interpolant is built from when a depth falls in the step.
+        // (y1 as the step computed it, before the quaternion's renormalisation.)
+        let mut y1_unnormalised = y;
+        let (y1, f1) = match settings.method {
             Method::Rk4 => {
                 let y1 = rk4_step(sys, &y, &f, step_h);
                 evals += 3;
@@ -557,28 +587,21 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                 }
                 let f1 = sys.rhs(&y1n);
                 evals += 1;
-                let interp = if crossing_in_step(&y1n, depths_m, next_depth) {
-                    StepInterpolant::Hermite {
-                        y0: y,
-                        f0: f,
-                        y1: y1n,
-                        f1,
-                        h: step_h,
-                    }
-                } else {
-                    StepInterpolant::None
-                };
-                (y1n, f1, interp)
+                (y1n, f1)
             }
             Method::Dp54 => {
                 stages[0] = f;
                 let step = dopri_step(sys, &y, &mut stages, step_h, settings.rtol, settings.atol);
                 evals += 6;
-                let err = step.error_norm;
+                // The mean square of the scaled error: ≤ 1 exactly when the RMS norm is.
+                let err_ms = step.error_mean_square;
                 // A trial across a kink is redone so that the kink is crossed by one short step
                 // centred on it, whatever its (there unreliable) error estimate says.
-                if settings.land_on_kinks && err.is_finite() {
-                    if let Some(theta) = kink_in_step(sys, &y, kink_g, &stages, &step, step_h) {
+                if settings.land_on_kinks && err_ms.is_finite() {
+                    let theta_tolerance = KINK_LOCATION_TOLERANCE * settings.kink_step_s / step_h;
+                    if let Some(theta) =
+                        kink_in_step(sys, &y, kink_g, &stages, &step, step_h, theta_tolerance)
+                    {
                         let to_kink = theta * step_h;
                         let half = 0.5 * settings.kink_step_s;
                         let redo = if to_kink > half {
@@ -598,17 +621,18 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                         kink_at = Some(t + to_kink);
                     }
                 }
-                if !err.is_finite() || err > 1.0 {
+                if !err_ms.is_finite() || err_ms > 1.0 {
                     rejected += 1;
-                    let factor = if err.is_finite() {
-                        (settings.safety_factor * err.powf(-0.2)).clamp(0.2, 1.0)
+                    // err^(−1/5) = (mean square)^(−1/10).
+                    let factor = if err_ms.is_finite() {
+                        (settings.safety_factor * err_ms.powf(-0.1)).clamp(0.2, 1.0)
                     } else {
                         0.1
                     };
                     h = step_h * factor;
                     last_rejected = true;
                     if h < settings.min_step_s {
-                        let reason = if err.is_finite() {
+                        let reason = if err_ms.is_finite() {
                             StopReason::StepSizeUnderflow
                         } else {
                             StopReason::NonFiniteState
@@ -618,8 +642,9 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                     continue;
                 }
                 let growth_cap = if last_rejected { 1.0 } else { 10.0 };
-                // err^(−α) · err_prev^β through logarithms: one ln and one exp per step.
-                let ln_err = err.max(1e-10).ln();
+                // err^(−α) · err_prev^β through logarithms: one ln and one exp per step;
+                // ln err = ½ ln(mean square), floored at ln 1e-10 as in Hairer's DOPRI5.
+                let ln_err = 0.5 * err_ms.max(ERR_MEAN_SQUARE_FLOOR).ln();
                 let factor = (settings.safety_factor
                     * (settings.pi_beta * ln_err_prev - alpha_exp * ln_err).exp())
                 .clamp(0.2, growth_cap);
@@ -634,25 +659,35 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                     }
                 }
                 last_rejected = false;
+                y1_unnormalised = step.y1;
                 let mut y1 = step.y1;
-                let f1 = stages[6];
-                let interp = if crossing_in_step(&y1, depths_m, next_depth) {
-                    StepInterpolant::Dopri {
-                        coeffs: dopri_dense(&stages, &y, &step.y1, step_h),
-                    }
-                } else {
-                    StepInterpolant::None
-                };
                 if settings.renormalise_quaternion {
                     normalise_quaternion(&mut y1);
                 }
-                (y1, f1, interp)
+                (y1, stages[6])
             }
         };
         accepted += 1;
         let t1 = t + step_h;
 
-        // Depth crossings inside this step, in depth order.
+        // Depth crossings inside this step, in depth order, on the step's interpolant (built
+        // only for such a step: it is 65 numbers).
+        let interp = if crossing_in_step(&y1, depths_m, next_depth) {
+            match settings.method {
+                Method::Rk4 => StepInterpolant::Hermite {
+                    y0: y,
+                    f0: f,
+                    y1,
+                    f1,
+                    h: step_h,
+                },
+                Method::Dp54 => StepInterpolant::Dopri {
+                    coeffs: dopri_dense(&stages, &y, &y1_unnormalised, step_h),
+                },
+            }
+        } else {
+            StepInterpolant::None
+        };
         while next_depth < depths_m.len() && y1[POS + 2] <= -depths_m[next_depth] {
             let level = -depths_m[next_depth];
             let theta = locate_crossing(&interp, level);
@@ -714,7 +749,8 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
 
 /// θ ∈ (0, 1) where a kink of `sys` lies inside the trial step from `y`, located on the trial's
 /// dense output, or `None` when the step does not cross one.
-/// `g0` is the kink function at `y`, computed once per accepted step rather than per trial.
+/// `g0` is the kink function at `y`, computed once per accepted step rather than per trial; θ is
+/// located to within `theta_tolerance`.
 fn kink_in_step<S: OdeSystem>(
     sys: &S,
     y: &State,
@@ -722,6 +758,7 @@ fn kink_in_step<S: OdeSystem>(
     stages: &DopriStages,
     step: &DopriStep,
     h: f64,
+    theta_tolerance: f64,
 ) -> Option<f64> {
     let g0 = g0?;
     let g1 = sys.kink_function(&step.y1)?;
@@ -732,7 +769,12 @@ fn kink_in_step<S: OdeSystem>(
     let interp = StepInterpolant::Dopri {
         coeffs: dopri_dense(stages, y, &step.y1, h),
     };
-    let theta = bracketed_root(|th| sys.kink_function(&interp.eval(th)).unwrap_or(0.0));
+    let theta = bracketed_root_within(
+        |th| sys.kink_function(&interp.eval(th)).unwrap_or(0.0),
+        g0,
+        g1,
+        theta_tolerance,
+    );
     (theta > 0.0 && theta < 1.0).then_some(theta)
 }
 

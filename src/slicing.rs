@@ -151,12 +151,23 @@ pub fn locate_crossing(interp: &StepInterpolant, level: f64) -> f64 {
 /// Illinois variant of regula falsi, which keeps a bracket and converges superlinearly. When the
 /// ends do not bracket a root (round-off), the end where g has the sign of g(1) is returned.
 pub fn bracketed_root(g: impl Fn(f64) -> f64) -> f64 {
-    let g0 = g(0.0);
+    let (g0, g1) = (g(0.0), g(1.0));
+    bracketed_root_within(g, g0, g1, 0.0)
+}
+
+/// [`bracketed_root`] given g(0) = `g0` and g(1) = `g1`, stopping once the bracket is at most
+/// `theta_tolerance` wide (0: to the last bits), for roots that are needed only roughly.
+pub fn bracketed_root_within(
+    g: impl Fn(f64) -> f64,
+    g0: f64,
+    g1: f64,
+    theta_tolerance: f64,
+) -> f64 {
     // Orient so that the search sees g(a) ≥ 0 at a = 0.
     let flip = if g0 < 0.0 { -1.0 } else { 1.0 };
     let g = |th: f64| flip * g(th);
     let (mut a, mut b) = (0.0f64, 1.0f64);
-    let (mut ga, mut gb) = (flip * g0, g(b));
+    let (mut ga, mut gb) = (flip * g0, flip * g1);
     if gb == 0.0 {
         return 1.0;
     }
@@ -187,7 +198,7 @@ pub fn bracketed_root(g: impl Fn(f64) -> f64) -> f64 {
             }
             side = -1;
         }
-        if (b - a).abs() < 1e-15 {
+        if (b - a).abs() < 1e-15 || b - a <= theta_tolerance {
             break;
         }
     }
@@ -240,5 +251,36 @@ mod tests {
         // No sign change: an end, never NaN.
         assert_eq!(bracketed_root(|t| 1.0 + t), 1.0);
         assert_eq!(bracketed_root(|_| 0.0), 1.0);
+    }
+
+    #[test]
+    fn a_tolerance_stops_the_root_search_within_it() {
+        let g = |t: f64| (t - 0.3141).powi(3) + 0.01 * (t - 0.3141);
+        let full = bracketed_root(g);
+        assert!((full - 0.3141).abs() < 1e-15, "{full}");
+        for tol in [1e-3, 1e-6, 1e-9] {
+            let rough = bracketed_root_within(g, g(0.0), g(1.0), tol);
+            assert!((rough - 0.3141).abs() <= tol, "tol {tol}: {rough}");
+        }
+        // Fewer evaluations for a looser tolerance.
+        let count = |tol: f64| {
+            let evals = std::cell::Cell::new(0);
+            bracketed_root_within(
+                |t| {
+                    evals.set(evals.get() + 1);
+                    g(t)
+                },
+                g(0.0),
+                g(1.0),
+                tol,
+            );
+            evals.get()
+        };
+        assert!(
+            count(1e-3) < count(0.0),
+            "{} vs {}",
+            count(1e-3),
+            count(0.0)
+        );
     }
 }

@@ -123,7 +123,7 @@ pub struct IntegratorSettings {
     pub pi_beta: f64,
     /// DP5(4): cross kinks of the right-hand side (the coefficient law switches branch at
     /// broadside, α = π/2, where C_l grows like (α − π/2)^0.7) with a step of `kink_step_s`
-    /// centred on the kink, located on the dense output of the trial that first crossed it, and
+    /// centred on the kink (to a tenth of that step), located on the dense output of the trial that first crossed it, and
     /// let the steps after it grow to at most twice the time since the kink. A step straddling such a
     /// kink fools the embedded error estimate (both orders err alike), and the error let through
     /// does not shrink with the tolerance. `false` = plain error control everywhere.
@@ -366,6 +366,16 @@ const KINK_GROWTH: f64 = 2.0;
 /// it to this fraction (the root search stops there instead of at the last bits).
 const KINK_LOCATION_TOLERANCE: f64 = 1e-3;
 
+/// A trial that finds the kink no more than this fraction of a kink step beyond half a kink step
+/// from its start is not shortened to land a sliver before the kink: the kink step starts where
+/// the trial did, with the kink a little past its midpoint. Located on each trial's own
+/// interpolant, a kink moves by round-off and the location tolerance, so a landing step often
+/// found it again just beyond half a kink step away; its sliver of a landing step (< 0.1 µs before
+/// 27 of the D0 member's 126 crossings) was followed by steps regrowing ×10 at a time from
+/// nanoseconds. Without those the drift no longer scatters with the entry state's last bits, and
+/// takes ~3.5 % fewer right-hand sides.
+const KINK_CENTRING_SLACK: f64 = 0.1;
+
 /// ln 1e-4: floor of the previous error in the PI controller (Hairer's DOPRI5 `facold`).
 const LN_ERR_PREV_FLOOR: f64 = -9.210_340_371_976_182;
 
@@ -604,7 +614,8 @@ pub fn integrate<S: OdeSystem, O: StepObserver>(
                     {
                         let to_kink = theta * step_h;
                         let half = 0.5 * settings.kink_step_s;
-                        let redo = if to_kink > half {
+                        let slack = KINK_CENTRING_SLACK * settings.kink_step_s;
+                        let redo = if to_kink > half + slack {
                             Some(to_kink - half)
                         } else if step_h > settings.kink_step_s {
                             Some(settings.kink_step_s)

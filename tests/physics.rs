@@ -596,3 +596,50 @@ fn the_broadside_function_changes_sign_exactly_at_alpha_pi_over_2() {
     let y = fixtures::reference_initial_state(1.0, 0.0);
     assert_eq!(constant.broadside_function(&y), None);
 }
+
+/// Records the shortest accepted step.
+struct ShortestStep {
+    last_t: Option<f64>,
+    shortest_s: f64,
+}
+
+impl wavestrike::integrate::StepObserver for ShortestStep {
+    fn observe(&mut self, t_s: f64, _y: &State) {
+        if let Some(last) = self.last_t {
+            self.shortest_s = self.shortest_s.min(t_s - last);
+        }
+        self.last_t = Some(t_s);
+    }
+}
+
+#[test]
+fn no_sliver_steps_before_a_kink() {
+    // Regression: a kink located again by the landing step just beyond half a kink step away
+    // (round-off, the location tolerance) made the driver land a second time, a sliver
+    // (< 0.1 µs, down to nanoseconds) before the kink, and the steps then regrew ×10 at a time
+    // to the kink step; before 27 of the issue member's 126 crossings. Its drift then scattered
+    // with the entry state's last bits.
+    let dynamics = fixtures::d0_dynamics();
+    let settings = IntegratorSettings::default();
+    for s in [0.3, 1.0, 2.0] {
+        let mut observer = ShortestStep {
+            last_t: None,
+            shortest_s: f64::INFINITY,
+        };
+        let y0 = fixtures::reference_initial_state(s, 0.0);
+        let o = integrate(
+            &dynamics,
+            y0,
+            &PAPER_DEPTHS_M,
+            &settings,
+            &StopSettings::default(),
+            &mut observer,
+        );
+        assert_eq!(o.stop_reason, StopReason::ReachedDeepestDepth);
+        assert!(
+            observer.shortest_s >= 0.05 * settings.kink_step_s,
+            "s = {s}: shortest step {:e} s",
+            observer.shortest_s
+        );
+    }
+}

@@ -124,21 +124,7 @@ fn sin_theta2(alpha: f64) -> f64 {
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
 /// and rotation rate Ω (A6), with the fit multipliers applied.
 pub fn paper_coefficients(alpha: f64, q_r: f64, omega: f64, p: &CoefficientParams) -> Coefficients {
-    paper_coefficients_with_trig(alpha, alpha.sin(), alpha.cos(), q_r, omega, p)
-}
-
-/// [`paper_coefficients`] given sin α and cos α as well, which the right-hand side already has:
-/// sin 2α = 2 sin α cos α saves two transcendental calls per evaluation.
-#[inline]
-pub fn paper_coefficients_with_trig(
-    alpha: f64,
-    sin_a: f64,
-    cos_a: f64,
-    q_r: f64,
-    omega: f64,
-    p: &CoefficientParams,
-) -> Coefficients {
-    paper_coefficient_terms(alpha, sin_a, cos_a, q_r, omega, p).coefficients()
+    paper_coefficient_terms(alpha, alpha.sin(), alpha.cos(), q_r, omega, p).coefficients()
 }
 
 /// The coefficients with the two factors of the law that take longest to compute kept apart:
@@ -181,7 +167,9 @@ impl CoefficientTerms {
     }
 }
 
-/// [`paper_coefficients_with_trig`] as [`CoefficientTerms`], for the right-hand side.
+/// [`paper_coefficients`] as [`CoefficientTerms`], given sin α and cos α as well, which the
+/// right-hand side already has: sin 2α = 2 sin α cos α saves two transcendental calls per
+/// evaluation.
 #[inline(always)]
 pub fn paper_coefficient_terms(
     alpha: f64,

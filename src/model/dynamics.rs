@@ -377,8 +377,9 @@ impl Dynamics {
         } else {
             1.0
         };
-        let dyn_pressure_area = wetted * self.half_rho_area * speed; // ½ρAU
-                                                                     // F_d = ½ ρ C_d A U V_r: along V_r, against the motion.
+        // ½ρAU.
+        let dyn_pressure_area = wetted * self.half_rho_area * speed;
+        // F_d = ½ ρ C_d A U V_r: along V_r, against the motion.
         let drag_steady_n = (dyn_pressure_area * c.cd_steady) * v_r;
         let drag_per_gauss_n = (dyn_pressure_area * c.cd_per_gauss) * v_r;
         let (lift_steady_n, lift_per_sine_n, hydro_torque_nm) =

@@ -123,10 +123,11 @@ pub struct IntegratorSettings {
     pub pi_beta: f64,
     /// DP5(4): cross kinks of the right-hand side (the coefficient law switches branch at
     /// broadside, α = π/2, where C_l grows like (α − π/2)^0.7) with a step of `kink_step_s`
-    /// centred on the kink (to a tenth of that step), located on the dense output of the trial that first crossed it, and
-    /// let the steps after it grow to at most twice the time since the kink. A step straddling such a
-    /// kink fools the embedded error estimate (both orders err alike), and the error let through
-    /// does not shrink with the tolerance. `false` = plain error control everywhere.
+    /// centred on the kink (to a tenth of that step), located on the dense output of each trial
+    /// that crosses it, and let the steps after it grow to at most twice the time since the kink.
+    /// A step straddling such a kink fools the embedded error estimate (both orders err alike),
+    /// and the error let through does not shrink with the tolerance. `false` = plain error
+    /// control everywhere.
     #[serde(default = "d_true")]
     pub land_on_kinks: bool,
     /// DP5(4): size of the step that crosses a kink (s); see `land_on_kinks`.

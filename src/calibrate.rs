@@ -91,6 +91,9 @@ pub struct CalibrationResultMeta {
     pub fit_knobs: Vec<String>,
     pub paper_bounded_knobs: Vec<String>,
     pub outside_paper_knobs: Vec<String>,
+    /// The A22 knobs (centre of pressure, pitch damping) that were free.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub physical_knobs: Vec<String>,
     pub evaluations: u64,
 }
 
@@ -140,6 +143,9 @@ pub enum KnobClass {
     Fit,
     /// Physics the paper does not contain.
     OutsidePaper,
+    /// Physically argued terms that eqs 8-12 leave out but the paper's wording implies (A22:
+    /// the centre of pressure of "the drag/lift forces" and pitch damping), bounded by the body.
+    Physical,
 }
 
 impl KnobClass {
@@ -148,6 +154,7 @@ impl KnobClass {
             KnobClass::PaperBounded => "paper-bounded",
             KnobClass::Fit => "fit",
             KnobClass::OutsidePaper => "outside the paper",
+            KnobClass::Physical => "physical",
         }
     }
 }
@@ -258,6 +265,27 @@ pub const KNOBS: &[KnobInfo] = &[
         valid: (0.0, INF),
         documented: Some((0.0, 321.6)),
         note: "added pitch inertia (kg m²), at most ρΠL²/12 (Mk-84 D0: 321.6)",
+    },
+    KnobInfo {
+        name: "model.center_of_pressure_m",
+        class: KnobClass::Physical,
+        valid: (0.0, INF),
+        documented: Some((0.0, 1.92)),
+        note: "x_cp aft of o_m (m), within the body's aft half: at most L/2 (Mk-84: 1.64-1.92)",
+    },
+    KnobInfo {
+        name: "model.pitch_damping_coeff",
+        class: KnobClass::Physical,
+        valid: (0.0, INF),
+        documented: Some((0.0, 5.0)),
+        note: "C_mq of −C_mq ½ρUAL² ω⊥; C_mq = C_mq,d d²/(2L²) (≈ 0.0098 C_mq,d for the Mk-84)",
+    },
+    KnobInfo {
+        name: "model.entry.impulse_fraction",
+        class: KnobClass::Physical,
+        valid: (0.0, 1.0),
+        documented: Some((0.0, 0.1)),
+        note: "κ of the surface-normal impulse entry (von Kármán estimate for the Mk-84: 0.014)",
     },
     KnobInfo {
         name: "body.mass_kg",
@@ -372,7 +400,10 @@ pub fn validate_config(c: &CalibrationConfig, file: &str) -> Result<(), ConfigEr
         }
         let (lo, hi) = info.documented.unwrap_or(info.valid);
         let allowed = if info.documented.is_some() {
-            format!("within the documented range [{lo}, {hi}] of this paper-bounded knob")
+            format!(
+                "within the documented range [{lo}, {hi}] of this {} knob",
+                info.class.label()
+            )
         } else {
             format!("within [{lo}, {hi}]")
         };
@@ -836,6 +867,9 @@ pub fn knob_value(p: &Pipeline, name: &str) -> Option<f64> {
         "model.added_mass_axial_kg" => m.added_mass_axial_kg,
         "model.added_mass_transverse_kg" => m.added_mass_transverse_kg,
         "model.added_pitch_inertia_kgm2" => m.added_pitch_inertia_kgm2,
+        "model.center_of_pressure_m" => m.center_of_pressure_m,
+        "model.entry.impulse_fraction" => m.entry.impulse_fraction,
+        "model.pitch_damping_coeff" => m.pitch_damping_coeff,
         "body.mass_kg" => p.body.mass_kg,
         "body.length_m" => p.body.length_m,
         "body.volume_m3" => p.body.volume_m3,
@@ -867,13 +901,25 @@ fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) {
 pub enum Freed {
     All,
     PaperBounded,
+    /// Paper-bounded and physical knobs: never a fit multiplier or a fit-only exponent.
+    Physical,
 }
 
 impl Freed {
+    /// Whether a knob of `class` is free.
+    pub fn frees(self, class: KnobClass) -> bool {
+        match self {
+            Freed::All => true,
+            Freed::PaperBounded => class == KnobClass::PaperBounded,
+            Freed::Physical => matches!(class, KnobClass::PaperBounded | KnobClass::Physical),
+        }
+    }
+
     pub fn label(self) -> &'static str {
         match self {
             Freed::All => "all",
             Freed::PaperBounded => "paper-bounded",
+            Freed::Physical => "physical",
         }
     }
 }
@@ -943,7 +989,7 @@ impl Problem {
             .iter()
             .filter_map(|k| {
                 let info = knob_info(&k.name).expect("validated");
-                (freed == Freed::All || info.class == KnobClass::PaperBounded).then(|| FreeKnob {
+                freed.frees(info.class).then(|| FreeKnob {
                     info,
                     lower: k.lower,
                     upper: k.upper,
@@ -1246,6 +1292,7 @@ pub fn calibrated_pipeline_toml(
         fit_knobs: knob_names(problem, KnobClass::Fit),
         paper_bounded_knobs: knob_names(problem, KnobClass::PaperBounded),
         outside_paper_knobs: knob_names(problem, KnobClass::OutsidePaper),
+        physical_knobs: knob_names(problem, KnobClass::Physical),
         evaluations: outcome.evaluations,
     });
     t.insert(

@@ -17,8 +17,10 @@ pub struct CalibrateArgs {
     /// A TOML file whose `[calibration]` section replaces the pipeline's.
     #[arg(long)]
     pub calibration: Option<PathBuf>,
-    /// Which knob classes to free: `all`, or `paper-bounded` (fit knobs stay at the pipeline's values).
-    #[arg(long, default_value = "all", value_parser = ["all", "paper-bounded"])]
+    /// Which knob classes to free: `all`; `paper-bounded` (fit and physical knobs stay at the
+    /// pipeline's values); or `physical` (the paper-bounded and the physical knobs of A22, never a
+    /// fit multiplier).
+    #[arg(long, default_value = "all", value_parser = ["all", "paper-bounded", "physical"])]
     pub free: String,
     /// Where to write the calibrated pipeline TOML.
     #[arg(long)]
@@ -78,10 +80,10 @@ pub fn run(args: &CalibrateArgs) -> Result<String, CalibrateCliError> {
         .map(load_calibration)
         .transpose()?;
     let reference = read(&args.reference)?;
-    let freed = if args.free == "paper-bounded" {
-        Freed::PaperBounded
-    } else {
-        Freed::All
+    let freed = match args.free.as_str() {
+        "paper-bounded" => Freed::PaperBounded,
+        "physical" => Freed::Physical,
+        _ => Freed::All,
     };
     let problem = Problem::new(
         base,

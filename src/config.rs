@@ -523,6 +523,7 @@ impl Pipeline {
         let body = resolve_body(&file.body, &c)?;
         validate_model(&file.model, &c)?;
         validate_added_mass(&file.model, &body, &c)?;
+        validate_pressure_centre(&file.model, &body, &c)?;
         validate_integrator(&file.integrator, &c)?;
         c.range(
             "stopping.min_speed_mps",
@@ -882,7 +883,32 @@ fn validate_added_mass(m: &ModelSwitches, body: &BodySpec, c: &Checker) -> Resul
             &format!("a finite number in [0, {what} = {max}]"),
         )?;
     }
+    // A slender body is easier to push across its axis than along it (m_a1 ≤ m_a2).
+    c.range(
+        "model.added_mass_axial_kg",
+        m.added_mass_axial_kg,
+        m.added_mass_axial_kg <= m.added_mass_transverse_kg,
+        &format!(
+            "a finite number in [0, model.added_mass_transverse_kg = {}] (a slender body's axial added mass is at most its transverse one)",
+            m.added_mass_transverse_kg
+        ),
+    )?;
     Ok(())
+}
+
+/// A22: the centre of pressure lies within the body's aft half (0 ≤ x_cp ≤ L/2).
+fn validate_pressure_centre(
+    m: &ModelSwitches,
+    body: &BodySpec,
+    c: &Checker,
+) -> Result<(), ConfigError> {
+    let half = body.length_m / 2.0;
+    c.range(
+        "model.center_of_pressure_m",
+        m.center_of_pressure_m,
+        (0.0..=half).contains(&m.center_of_pressure_m),
+        &format!("a finite number in [0, body.length_m / 2 = {half}] (metres aft of the centre of mass, within the body)"),
+    )
 }
 
 fn validate_model(m: &ModelSwitches, c: &Checker) -> Result<(), ConfigError> {
@@ -908,6 +934,12 @@ fn validate_model(m: &ModelSwitches, c: &Checker) -> Result<(), ConfigError> {
         c.range(key, v, v >= 0.0, "a finite number >= 0")?;
     }
     c.open_unit("model.lift_direction_threshold", m.lift_direction_threshold)?;
+    c.range(
+        "model.pitch_damping_coeff",
+        m.pitch_damping_coeff,
+        m.pitch_damping_coeff >= 0.0,
+        "a finite number >= 0",
+    )?;
     if let crate::model::CoefficientModel::Constant { cd, cl, cm } = m.coefficients {
         c.finite("model.coefficients.cd", cd)?;
         c.finite("model.coefficients.cl", cl)?;
@@ -934,6 +966,12 @@ fn validate_model(m: &ModelSwitches, c: &Checker) -> Result<(), ConfigError> {
         "a finite number >= 0",
     )?;
     c.finite("model.entry.initial_spin_radps", e.initial_spin_radps)?;
+    c.range(
+        "model.entry.impulse_fraction",
+        e.impulse_fraction,
+        (0.0..=1.0).contains(&e.impulse_fraction),
+        "0 <= value <= 1 (a fraction of the normal momentum)",
+    )?;
     Ok(())
 }
 

@@ -27,9 +27,7 @@ pub fn d0_dynamics() -> Dynamics {
 /// The D0 entry state for scaled slope `s` (σ = 0.2, V = 300 m/s) and azimuth ψ (rad).
 pub fn reference_initial_state(s: f64, azimuth_rad: f64) -> State {
     let mu = (REFERENCE_SLOPE_SIGMA * s).atan();
-    ModelSwitches::default()
-        .entry
-        .initial_state(REFERENCE_IMPACT_SPEED_MPS, mu, azimuth_rad)
+    d0_dynamics().entry_state(REFERENCE_IMPACT_SPEED_MPS, mu, azimuth_rad)
 }
 
 /// Default settings of one integrator.

@@ -147,7 +147,7 @@ pub fn entry_state(
     case_index: usize,
     member: &SlopeMember,
 ) -> State {
-    dynamics.switches().entry.initial_state(
+    dynamics.entry_state(
         pipeline.cases[case_index].impact_speed_mps,
         member.inclination_rad,
         member.azimuth_rad,

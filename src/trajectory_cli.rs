@@ -102,10 +102,7 @@ pub fn run(pipeline: &Pipeline, req: &TrajectoryRequest) -> Result<String, Reque
     }
     let dynamics = Dynamics::new(&pipeline.body, &f.model);
     let mu = (req.slope_sigma * req.slope_scaled).atan();
-    let y0 = f
-        .model
-        .entry
-        .initial_state(req.impact_speed_mps, mu, req.azimuth_deg.to_radians());
+    let y0 = dynamics.entry_state(req.impact_speed_mps, mu, req.azimuth_deg.to_radians());
     let o = integrate(&dynamics, y0, &depths, &settings, &f.stopping, &mut ());
     let out = Output {
         impact_speed_mps: req.impact_speed_mps,

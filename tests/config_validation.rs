@@ -466,6 +466,37 @@ fn rows() -> Vec<Row> {
             "ρΠ = 358.75",
         ),
         row(
+            "model-added-mass-order",
+            "model.added_mass_axial_kg",
+            vec![
+                set("model", "added_mass_axial_kg", "100.0"),
+                set("model", "added_mass_transverse_kg", "50.0"),
+            ],
+            "100",
+            "model.added_mass_transverse_kg = 50",
+        ),
+        row(
+            "model-center-of-pressure",
+            "model.center_of_pressure_m",
+            vec![set("model", "center_of_pressure_m", "2.0")],
+            "2",
+            "body.length_m / 2 = 1.64",
+        ),
+        row(
+            "model-entry-impulse-fraction",
+            "model.entry.impulse_fraction",
+            vec![set("model.entry", "impulse_fraction", "1.5")],
+            "1.5",
+            "0 <= value <= 1",
+        ),
+        row(
+            "model-pitch-damping",
+            "model.pitch_damping_coeff",
+            vec![set("model", "pitch_damping_coeff", "-0.5")],
+            "-0.5",
+            NONNEG,
+        ),
+        row(
             "model-added-pitch-inertia",
             "model.added_pitch_inertia_kgm2",
             vec![set("model", "added_pitch_inertia_kgm2", "nan")],
@@ -519,7 +550,7 @@ fn rows() -> Vec<Row> {
             "model.entry.model",
             vec![set("model.entry", "model", "\"splash\"")],
             "splash",
-            "expected `equivalent-attack-angle` or `normal-incidence`",
+            "expected one of `equivalent-attack-angle`, `normal-incidence`, `surface-normal-impulse`",
         ),
         row(
             "entry-k-alpha",

@@ -65,7 +65,7 @@ fn without_hydrodynamics_the_body_falls_under_gravity_minus_buoyancy() {
     let g = switches.gravity_mps2;
     let a = (body.mass_kg - switches.water_density_kgpm3 * body.volume_m3) * g / body.mass_kg;
     let v0 = 300.0;
-    let y0 = switches.entry.initial_state(v0, 0.3, 0.7);
+    let y0 = dynamics.entry_state(v0, 0.3, 0.7);
     for settings in [rk4(1e-4), dp(1e-8)] {
         let o = run(&dynamics, y0, &PAPER_DEPTHS_M, &settings);
         assert_eq!(o.stop_reason, StopReason::ReachedDeepestDepth);
@@ -113,7 +113,7 @@ fn constant_axial_drag_matches_the_quadratic_drag_solution() {
     let v0 = 300.0;
     // dv/dt = g' − k v² from v0 > v_t: depth x(t) = ln(sinh(v_t k t + c)/sinh c)/k, c = atanh(v_t/v0).
     let c = (vt / v0).atanh();
-    let y0 = switches.entry.initial_state(v0, 0.0, 0.0);
+    let y0 = dynamics.entry_state(v0, 0.0, 0.0);
     for settings in [rk4(1e-4), dp(1e-9)] {
         let o = run(&dynamics, y0, &PAPER_DEPTHS_M, &settings);
         assert_eq!(o.stop_reason, StopReason::ReachedDeepestDepth);
@@ -145,7 +145,7 @@ fn torque_free_rotation_conserves_angular_momentum_and_energy() {
     };
     let dynamics = Dynamics::new(&body, &switches);
     let (j1, j2) = dynamics.inertia();
-    let q0 = orientation(&switches.entry.initial_state(1.0, 0.4, 0.2));
+    let q0 = orientation(&dynamics.entry_state(1.0, 0.4, 0.2));
     let y0 = make_state(
         Vector3::zeros(),
         Vector3::zeros(),
@@ -418,7 +418,7 @@ fn isotropic_added_mass_slows_the_free_fall_by_the_effective_mass() {
     let v0 = 300.0;
     let o = run(
         &dynamics,
-        switches.entry.initial_state(v0, 0.3, 0.7),
+        dynamics.entry_state(v0, 0.3, 0.7),
         &PAPER_DEPTHS_M,
         &dp(1e-10),
     );
@@ -457,7 +457,7 @@ fn axial_added_mass_enters_the_quadratic_drag_solution_as_extra_inertia() {
     let c = (vt / v0).atanh();
     let o = run(
         &dynamics,
-        switches.entry.initial_state(v0, 0.0, 0.0),
+        dynamics.entry_state(v0, 0.0, 0.0),
         &PAPER_DEPTHS_M,
         &dp(1e-10),
     );
@@ -481,7 +481,7 @@ fn transverse_added_mass_gives_a_destabilising_munk_moment() {
         ..Default::default()
     };
     let dynamics = Dynamics::new(&body, &switches);
-    let y0 = switches.entry.initial_state(300.0, 0.1, 0.0);
+    let y0 = dynamics.entry_state(300.0, 0.1, 0.0);
     let stop = StopSettings {
         max_time_s: 0.02,
         min_speed_mps: 0.0,

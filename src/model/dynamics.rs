@@ -12,8 +12,12 @@ use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use super::coefficients::{
     paper_coefficient_terms, CoefficientModel, CoefficientParams, CoefficientTerms, Coefficients,
 };
+use super::entry::EntryBody;
 use super::kernels::atan2_upper;
-use super::{AttackAngleConvention, BodyLength, ModelSwitches, OmegaMode, ReferenceArea};
+use super::{
+    AttackAngleConvention, BodyLength, LiftDirectionPastBroadside, ModelSwitches, OmegaMode,
+    PressureCentreForces, ReferenceArea,
+};
 use crate::body::BodySpec;
 
 /// Number of state components.
@@ -183,6 +187,13 @@ pub struct Dynamics {
     immersion_length_m: f64,
     /// Added masses (axial, transverse) in kg; both 0 in D0, which keeps the plain m du/dt = F.
     added_mass: Option<(f64, f64)>,
+    /// A22: centre of pressure x_cp (m aft of o_m) and whether the drag acts there too; `None`
+    /// in D0, so the right-hand side does exactly the D0 operations.
+    pressure_centre: Option<(f64, bool)>,
+    /// A22: C_mq ½ρAL² (kg m), so that the damping torque is −this · U · ω⊥; `None` in D0.
+    pitch_damping: Option<f64>,
+    /// A2: a positive lift past broadside points to the leading (tail) end.
+    lift_to_leading_end: bool,
 }
 
 impl Dynamics {
@@ -237,12 +248,45 @@ impl Dynamics {
                     switches.added_mass_axial_kg,
                     switches.added_mass_transverse_kg,
                 )),
+            pressure_centre: (switches.center_of_pressure_m != 0.0).then_some((
+                switches.center_of_pressure_m,
+                switches.center_of_pressure_applies_to == PressureCentreForces::LiftAndDrag,
+            )),
+            pitch_damping: (switches.pitch_damping_coeff != 0.0).then_some(
+                switches.pitch_damping_coeff * 0.5 * rho * area * body.length_m * body.length_m,
+            ),
+            lift_to_leading_end: switches.lift_direction_past_broadside
+                == LiftDirectionPastBroadside::LeadingEnd,
             switches: switches.clone(),
         }
     }
 
     pub fn switches(&self) -> &ModelSwitches {
         &self.switches
+    }
+    /// What the entry models need of the body: its mass, J2 and the nose, half a length ahead
+    /// of the centre of mass.
+    pub fn entry_body(&self) -> EntryBody {
+        EntryBody {
+            mass_kg: self.mass_kg,
+            transverse_inertia_kgm2: self.j2,
+            nose_ahead_m: 0.5 * self.body_length_m,
+        }
+    }
+    /// The entry state of the model's entry settings (model.md §2.7) for impact speed V (m/s),
+    /// surface inclination μ and azimuth ψ (rad).
+    pub fn entry_state(
+        &self,
+        impact_speed_mps: f64,
+        inclination_rad: f64,
+        azimuth_rad: f64,
+    ) -> State {
+        self.switches.entry.initial_state(
+            &self.entry_body(),
+            impact_speed_mps,
+            inclination_rad,
+            azimuth_rad,
+        )
     }
     pub fn mass_kg(&self) -> f64 {
         self.mass_kg
@@ -387,8 +431,14 @@ impl Dynamics {
                 (zero, zero, zero)
             } else {
                 let inv_sin_a = 1.0 / sin_a;
-                // n_l: component of e perpendicular to û, on the nose side.
-                let n_l = (e - cos_a * u_hat) * inv_sin_a;
+                // n_l: component of e perpendicular to û, on the nose side (A2: on the leading
+                // end's side past broadside, if so switched).
+                let nose_side = if self.lift_to_leading_end && cos_a < 0.0 {
+                    -inv_sin_a
+                } else {
+                    inv_sin_a
+                };
+                let n_l = (e - cos_a * u_hat) * nose_side;
                 // n_m = unit(û × e): positive C_m turns e away from û (broadside-stable, s_M = +1).
                 let n_m = cross * inv_sin_a;
                 let q_dyn = dyn_pressure_area * speed; // ½ρAU²
@@ -407,6 +457,18 @@ impl Dynamics {
         };
         let drag_n = drag_steady_n + c.gauss * drag_per_gauss_n;
         let lift_n = lift_steady_n + c.sine * lift_per_sine_n;
+        let mut hydro_torque_nm = hydro_torque_nm;
+        // A22: the lift (and drag) acting x_cp aft of o_m: torque (−x_cp e) × F.
+        if let Some((x_cp, with_drag)) = self.pressure_centre {
+            let force = if with_drag { lift_n + drag_n } else { lift_n };
+            hydro_torque_nm += (-x_cp * e).cross(&force);
+        }
+        // A22: pitch damping −C_mq ½ρUAL² ω⊥ (ω⊥ = ω_E − (ω_E·e)e; the spin is not damped).
+        if let Some(per_speed) = self.pitch_damping {
+            let omega_e = rot * omega;
+            let across = omega_e - omega_e.dot(&e) * e;
+            hydro_torque_nm -= (wetted * per_speed * speed) * across;
+        }
         let d = Diagnostics {
             attack_angle_rad: alpha_geom,
             speed_through_water_mps: speed,

@@ -20,6 +20,20 @@ pub enum EntryModel {
     /// The rejected reading of model.md §2.7: body and velocity both along the surface normal
     /// (α0 = 0, launched at μ from the vertical). For comparison only.
     NormalIncidence,
+    /// Option (c) of model.md §2.7: the body falls nose-first with axis and velocity vertical, and
+    /// the slanted surface's slam is an impulse P = κ m V cos φ along the surface's outward normal
+    /// n̂, acting at the nose (`nose_ahead_m` ahead of o_m): Δu = P/m, Δω = ℓ e × P / J2.
+    SurfaceNormalImpulse,
+}
+
+/// What an entry model needs of the body (the impulse entry turns the body about o_m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EntryBody {
+    pub mass_kg: f64,
+    /// J2, with any added pitch inertia (kg m²).
+    pub transverse_inertia_kgm2: f64,
+    /// Distance of the nose (the point of first contact) ahead of the centre of mass (m).
+    pub nose_ahead_m: f64,
 }
 
 fn default_one() -> f64 {
@@ -27,6 +41,12 @@ fn default_one() -> f64 {
 }
 fn default_reference_speed() -> f64 {
     300.0
+}
+/// κ of the surface-normal impulse: von Kármán's water-impact estimate, the added mass of the
+/// wetted hemispherical nose (π/3) ρ r³ over the body mass, for the Mk-84 (r = 0.229 m, ρ = 1025
+/// kg/m³, m = 925 kg: 12.9 kg / 925 kg = 0.014).
+fn default_impulse_fraction() -> f64 {
+    0.014
 }
 
 /// Entry settings. With the defaults α0 = φ exactly (D0).
@@ -56,6 +76,10 @@ pub struct EntrySettings {
     /// Initial spin about the major axis (rad/s); 0 in D0 so every Ω-term vanishes.
     #[serde(default)]
     pub initial_spin_radps: f64,
+    /// κ of `model = "surface-normal-impulse"`: the slam removes the fraction κ of the body's
+    /// momentum normal to the surface, P = κ m V cos φ (0 ≤ κ ≤ 1; unused by the other models).
+    #[serde(default = "default_impulse_fraction")]
+    pub impulse_fraction: f64,
 }
 
 impl Default for EntrySettings {
@@ -83,6 +107,7 @@ impl EntrySettings {
     /// The state at t = 0 for a surface of inclination μ and azimuth ψ (rad).
     pub fn initial_state(
         &self,
+        body: &EntryBody,
         impact_speed_mps: f64,
         inclination_rad: f64,
         azimuth_rad: f64,
@@ -106,12 +131,48 @@ impl EntrySettings {
                 let q = tilt(phi);
                 (q, impact_speed_mps * (q * Vector3::x()))
             }
+            EntryModel::SurfaceNormalImpulse => {
+                let q = tilt(0.0);
+                let (vel, omega_b) = self.slam(body, &q, impact_speed_mps, phi, azimuth_rad);
+                let pitch = self.pitch_rate_coeff_radps * phi.sin();
+                let omega_b = omega_b
+                    + Vector3::new(self.initial_spin_radps, 0.0, 0.0)
+                    + pitch_axis_body(&q, &vel) * pitch;
+                return make_state(Vector3::zeros(), vel, q, omega_b);
+            }
         };
         // Entry pitch rate about the axis that turns e away from the velocity (α grows).
         let pitch = self.pitch_rate_coeff_radps * phi.sin();
         let omega_body =
             Vector3::new(self.initial_spin_radps, 0.0, 0.0) + pitch_axis_body(&q, &vel) * pitch;
         make_state(Vector3::zeros(), vel, q, omega_body)
+    }
+}
+
+impl EntrySettings {
+    /// The velocity (E) and body-frame angular velocity just after the slam of a vertical,
+    /// nose-first body of orientation `q` on a surface inclined by φ toward azimuth ψ.
+    fn slam(
+        &self,
+        body: &EntryBody,
+        q: &UnitQuaternion<f64>,
+        impact_speed_mps: f64,
+        phi: f64,
+        azimuth_rad: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        // Outward normal of the surface: the D0 axis e0 = (sin φ cos ψ, sin φ sin ψ, −cos φ) is
+        // the inward one.
+        let normal = -Vector3::new(
+            phi.sin() * azimuth_rad.cos(),
+            phi.sin() * azimuth_rad.sin(),
+            -phi.cos(),
+        );
+        let impulse =
+            (self.impulse_fraction * body.mass_kg * impact_speed_mps * phi.cos()) * normal;
+        let vel = Vector3::new(0.0, 0.0, -impact_speed_mps) + impulse / body.mass_kg;
+        let e = q * Vector3::x();
+        let omega_e = (body.nose_ahead_m * e).cross(&impulse) / body.transverse_inertia_kgm2;
+        (vel, q.inverse_transform_vector(&omega_e))
     }
 }
 
@@ -130,14 +191,50 @@ fn pitch_axis_body(q: &UnitQuaternion<f64>, vel: &Vector3<f64>) -> Vector3<f64> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::dynamics::{orientation, velocity};
+    use crate::model::dynamics::{angular_velocity, orientation, velocity};
+
+    /// The full-scale Mk-84 of data/bodies/mk84.toml, written out.
+    const MK84: EntryBody = EntryBody {
+        mass_kg: 925.0,
+        transverse_inertia_kgm2: 841.42,
+        nose_ahead_m: 1.64,
+    };
+
+    #[test]
+    fn surface_normal_impulse_conserves_momentum_and_angular_momentum() {
+        let s = EntrySettings {
+            model: EntryModel::SurfaceNormalImpulse,
+            impulse_fraction: 0.02,
+            ..Default::default()
+        };
+        let (v0, mu, psi) = (300.0f64, 0.3f64, 0.0f64);
+        let y = s.initial_state(&MK84, v0, mu, psi);
+        // Hand-worked: P = 0.02 · 925 · 300 · cos 0.3 = 5301.4... N s along n̂ = (−sin μ, 0, cos μ).
+        let p = 0.02 * 925.0 * 300.0 * mu.cos();
+        let n = Vector3::new(-mu.sin(), 0.0, mu.cos());
+        let dv = velocity(&y) - Vector3::new(0.0, 0.0, -300.0);
+        assert!((dv - p / 925.0 * n).norm() < 1e-12, "{dv:?}");
+        // The axis stays vertical, nose down.
+        let q = orientation(&y);
+        let e = q * Vector3::x();
+        assert!((e - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
+        // J2 ω = ℓ e × P: about +y, |ω| = 1.64 · P sin μ / 841.42, turning the nose downslope (−x).
+        let w = q * angular_velocity(&y);
+        let expect = Vector3::new(0.0, 1.64 * p * mu.sin() / 841.42, 0.0);
+        assert!((w - expect).norm() < 1e-12, "{w:?} vs {expect:?}");
+        assert!(w.cross(&e).x < 0.0);
+        // A flat surface slams straight up: no turn, no sideways velocity.
+        let flat = s.initial_state(&MK84, v0, 0.0, psi);
+        assert!(angular_velocity(&flat).norm() < 1e-12);
+        assert!(velocity(&flat).x.abs() < 1e-12);
+    }
 
     #[test]
     fn default_entry_gives_attack_angle_equal_to_inclination() {
         let s = EntrySettings::default();
         for &mu in &[0.0, 0.1, 0.7, 1.3] {
             for &psi in &[0.0, 1.0, 4.0] {
-                let y = s.initial_state(300.0, mu, psi);
+                let y = s.initial_state(&MK84, 300.0, mu, psi);
                 let e = orientation(&y) * Vector3::x();
                 let expect = Vector3::new(mu.sin() * psi.cos(), mu.sin() * psi.sin(), -mu.cos());
                 assert!((e - expect).norm() < 1e-14, "μ={mu} ψ={psi}: {e:?}");
@@ -155,7 +252,7 @@ mod tests {
             model: EntryModel::NormalIncidence,
             ..Default::default()
         };
-        let y = s.initial_state(200.0, 0.4, 0.0);
+        let y = s.initial_state(&MK84, 200.0, 0.4, 0.0);
         let e = orientation(&y) * Vector3::x();
         let v = velocity(&y);
         assert!((v.norm() - 200.0).abs() < 1e-10);
@@ -169,7 +266,7 @@ mod tests {
             ..Default::default()
         };
         let mu: f64 = 0.3;
-        let y = s.initial_state(300.0, mu, 0.0);
+        let y = s.initial_state(&MK84, 300.0, mu, 0.0);
         let q = orientation(&y);
         let w_e = q * crate::model::dynamics::angular_velocity(&y);
         assert!((w_e.norm() - 2.0 * mu.sin()).abs() < 1e-12);

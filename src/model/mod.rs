@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 pub use coefficients::{CoefficientModel, Coefficients};
 pub use dynamics::{Diagnostics, Dynamics, State, STATE_LEN};
-pub use entry::{EntryModel, EntrySettings};
+pub use entry::{EntryBody, EntryModel, EntrySettings};
 
 /// A1: what the attack angle α of eqs 8-12 measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -65,6 +65,30 @@ pub enum BodyLength {
     Length,
     /// The body diameter d.
     Diameter,
+}
+
+/// A2: the direction of a positive lift once the body is past broadside (α > π/2, tail first).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LiftDirectionPastBroadside {
+    /// n_l on the nose side of the flow at every attack angle, as for α ≤ π/2. D0.
+    #[default]
+    NoseSide,
+    /// Cross-flow reading: past broadside the tail leads, and a positive C_l pushes toward the
+    /// leading end (n_l flips sign for α > π/2; C_l → 0 at π/2, so the force stays continuous).
+    LeadingEnd,
+}
+
+/// A22 (model.md §2.6a): which hydrodynamic forces act at the centre of pressure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PressureCentreForces {
+    /// Only the lift acts at x_cp (the drag acts through the centre of mass). Default.
+    #[default]
+    Lift,
+    /// Lift and drag both act at x_cp.
+    #[serde(alias = "lift-and-drag")]
+    LiftAndDrag,
 }
 
 /// A6: what the rotation rate Ω of eqs 8-9 is.
@@ -187,6 +211,22 @@ pub struct ModelSwitches {
     /// A2: |e × û| below which the lift direction is undefined and lift and torque are set to 0.
     #[serde(default = "default_lift_threshold")]
     pub lift_direction_threshold: f64,
+    /// A2: the lift direction past broadside.
+    #[serde(default)]
+    pub lift_direction_past_broadside: LiftDirectionPastBroadside,
+    /// A22 (§2.6a): the centre of pressure x_cp, metres aft of the centre of mass along the body
+    /// axis, where the lift (and optionally the drag) acts: its torque (−x_cp e) × F joins eq 7's
+    /// M_h ("the hydrodynamic torque due to the drag/lift forces"). 0 in D0; 0 ≤ x_cp ≤ L/2.
+    #[serde(default)]
+    pub center_of_pressure_m: f64,
+    /// A22: which forces act at the centre of pressure.
+    #[serde(default)]
+    pub center_of_pressure_applies_to: PressureCentreForces,
+    /// A22 (§2.6a): pitch-damping coefficient C_mq ≥ 0 of τ = −C_mq · ½ρUAL² · ω⊥, ω⊥ the
+    /// angular velocity across the body axis (the spin is not damped). 0 in D0. The usual store
+    /// convention C_mq,d (moment on ½ρU²Ad, rate on qd/2U) converts as C_mq = C_mq,d d²/(2L²).
+    #[serde(default)]
+    pub pitch_damping_coeff: f64,
     /// Which coefficient law: the paper's eqs 8-12 (D0) or constants (verification only).
     #[serde(default)]
     pub coefficients: CoefficientModel,

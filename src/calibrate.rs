@@ -896,6 +896,13 @@ fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) {
     t.insert(last.to_string(), value);
 }
 
+/// Issue 9's targets for a fit: median cell error ≤ ×1.15, every cell within ×2.0.
+pub const FIT_MEDIAN_TARGET: f64 = 1.15;
+pub const FIT_MAX_TARGET: f64 = 2.0;
+/// Issue 20's targets for the physical preset: median ≤ ×1.25, every cell within ×3.0.
+pub const PHYSICAL_MEDIAN_TARGET: f64 = 1.25;
+pub const PHYSICAL_MAX_TARGET: f64 = 3.0;
+
 /// Which knob classes a run frees.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Freed {
@@ -912,6 +919,31 @@ impl Freed {
             Freed::All => true,
             Freed::PaperBounded => class == KnobClass::PaperBounded,
             Freed::Physical => matches!(class, KnobClass::PaperBounded | KnobClass::Physical),
+        }
+    }
+
+    /// The calibrated pipeline's headline comment.
+    fn headline(self, base: &str) -> String {
+        match self {
+            Freed::Physical => format!("a CALIBRATED PHYSICAL PRESET of {base}: eqs 8-12 as printed (k_cd = k_cl = k_cm = k_cm_tail = 1) with the physically argued terms of model.md §2.6a and §2.7 (c) fitted to the reference."),
+            _ => format!("a CALIBRATED FIT of {base} — not the paper's published model."),
+        }
+    }
+
+    /// The report's opening paragraph.
+    fn report_intro(self) -> &'static str {
+        match self {
+            Freed::Physical => "**This preset keeps eqs 8-12 as printed** (no multiplier, no fit-only exponent) and adds what the paper's wording implies but its equations leave out (model.md §2.6a, A22): the lift acting at a centre of pressure aft of the centre of mass, pitch damping, and the slam of the slanted surface as an impulse along its normal (§2.7 option (c)). Those knobs, and the entry and body knobs the paper bounds, were fitted to the paper's own tables by `wavestrike calibrate --free physical`; each fitted value is set against its documented range below.",
+            _ => "**This preset is a fit**, not the paper's model: the paper does not publish the choices that decide its numbers (model.md §4), so `wavestrike calibrate` fitted them to the paper's own tables. The default model is the physical preset (`pipelines/wave-effect-paper-physical.toml`), not this fit.",
+        }
+    }
+
+    /// The (median, max) cell-error factors a preset of this kind aims for: issue 9's for fits
+    /// (×1.15, ×2.0), issue 20's for the physical preset (×1.25, ×3.0).
+    pub fn targets(self) -> (f64, f64) {
+        match self {
+            Freed::Physical => (PHYSICAL_MEDIAN_TARGET, PHYSICAL_MAX_TARGET),
+            _ => (FIT_MEDIAN_TARGET, FIT_MAX_TARGET),
         }
     }
 
@@ -1267,7 +1299,11 @@ pub fn calibrated_pipeline_toml(
     t.insert(
         "description".into(),
         toml::Value::String(format!(
-            "FIT, not the paper's model: {} with {} knobs calibrated to {} (median ×{:.3}, max ×{:.3} over {} cells)",
+            "{}: {} with {} knobs calibrated to {} (median ×{:.3}, max ×{:.3} over {} cells)",
+            match outcome.freed {
+                Freed::Physical => "PHYSICAL PRESET, eqs 8-12 as printed plus centre of pressure, pitch damping and the slam impulse",
+                _ => "FIT, not the paper's model",
+            },
             problem.base.name(),
             outcome.freed.label(),
             problem.reference_name,
@@ -1303,12 +1339,8 @@ pub fn calibrated_pipeline_toml(
     let mut head = String::new();
     let _ = writeln!(
         head,
-        "# {name}: a CALIBRATED FIT of {} — not the paper's published model.",
-        problem.base.name()
-    );
-    let _ = writeln!(
-        head,
-        "# Written by `wavestrike calibrate` (issue 9); the default model stays D0."
+        "# {name}: {}",
+        outcome.freed.headline(problem.base.name())
     );
     let _ = writeln!(
         head,
@@ -1626,7 +1658,7 @@ pub fn report_markdown(problem: &Problem, outcome: &Outcome, calibrated_name: &s
         "# Calibration report: `{calibrated_name}` ({} knobs free)\n",
         outcome.freed.label()
     );
-    let _ = writeln!(r, "**This preset is a fit**, not the paper's model: the paper does not publish the choices that decide its numbers (model.md §4), so `wavestrike calibrate` fitted them to the paper's own tables. The default model stays D0.\n");
+    let _ = writeln!(r, "{}\n", outcome.freed.report_intro());
     let _ = writeln!(
         r,
         "- Base pipeline: `{}` (sha256 `{}`)",
@@ -1673,11 +1705,12 @@ pub fn report_markdown(problem: &Problem, outcome: &Outcome, calibrated_name: &s
         c.median.exp(),
         c.max.exp()
     );
-    let median_ok = c.median <= 1.15f64.ln();
-    let max_ok = c.max <= 2.0f64.ln();
+    let (median_target, max_target) = outcome.freed.targets();
+    let median_ok = c.median <= median_target.ln();
+    let max_ok = c.max <= max_target.ln();
     let _ = writeln!(
         r,
-        "Targets: median ≤ ×1.15 — {}; every cell within ×2.0 — {}.\n",
+        "Targets: median ≤ ×{median_target} — {}; every cell within ×{max_target} — {}.\n",
         if median_ok {
             "**reached**"
         } else {
@@ -1691,21 +1724,26 @@ pub fn report_markdown(problem: &Problem, outcome: &Outcome, calibrated_name: &s
     );
     let _ = writeln!(
         r,
-        "## Knobs\n\n| knob | class | bounds | start | fitted |\n|---|---|---|---|---|"
+        "## Knobs\n\n| knob | class | meaning | documented range | bounds | start | fitted |\n|---|---|---|---|---|---|---|"
     );
     for (k, v) in problem.knobs.iter().zip(&outcome.values) {
+        let documented = k
+            .info
+            .documented
+            .map_or("—".to_string(), |(lo, hi)| format!("[{lo}, {hi}]"));
         let _ = writeln!(
             r,
-            "| `{}` | {} | [{}, {}] | {} | {v:.5} |",
+            "| `{}` | {} | {} | {documented} | [{}, {}] | {} | {v:.5} |",
             k.info.name,
             k.info.class.label(),
+            k.info.note,
             k.lower,
             k.upper,
             k.start
         );
     }
     let _ = writeln!(r, "\nKnobs not listed keep the base pipeline's values.\n");
-    let _ = writeln!(r, "## Every cell (full ensemble)\n\n| case | V (m/s) | n | σ | depth (m) | quantile | reference (m) | model (m) | model/ref | D0 model (m) |\n|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(r, "## Every cell (full ensemble)\n\n| case | V (m/s) | n | σ | depth (m) | quantile | reference (m) | model (m) | model/ref | start model (m) |\n|---|---|---|---|---|---|---|---|---|---|");
     for (i, cell) in problem.reference.cells.iter().enumerate() {
         let m = c.model_m[i];
         let _ = writeln!(

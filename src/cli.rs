@@ -90,7 +90,7 @@ pub fn shard_index(s: &str) -> Result<u32, String> {
 
 #[derive(Args, Debug, Default)]
 pub struct RunArgs {
-    /// Pipeline TOML (default: the embedded pipelines/wave-effect-paper.toml).
+    /// Pipeline TOML (default: the embedded pipelines/wave-effect-paper-physical.toml).
     pub pipeline: Option<PathBuf>,
     /// Output directory (default: out/<pipeline name>).
     #[arg(long)]

@@ -15,9 +15,10 @@ use crate::stats::StatsOptions;
 use crate::sweep::{self, SweepConfig};
 
 /// The pipeline embedded in the binary: the paper's four cases.
-pub const DEFAULT_PIPELINE_TOML: &str = include_str!("../pipelines/wave-effect-paper.toml");
+pub const DEFAULT_PIPELINE_TOML: &str =
+    include_str!("../pipelines/wave-effect-paper-physical.toml");
 /// Where the embedded pipeline says it comes from.
-pub const DEFAULT_PIPELINE_NAME: &str = "pipelines/wave-effect-paper.toml (embedded)";
+pub const DEFAULT_PIPELINE_NAME: &str = "pipelines/wave-effect-paper-physical.toml (embedded)";
 
 /// Largest number of slope intervals or Monte Carlo members per case.
 pub const MAX_MEMBERS_PER_CASE: u32 = 10_000_000;

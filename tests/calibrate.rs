@@ -133,7 +133,7 @@ fn bad_calibration_section_is_bad_input_naming_the_key() {
 /// The committed presets load as pipelines, are labelled as fits, and move knobs off D0.
 #[test]
 fn committed_calibrated_presets_are_valid_fits() {
-    let d0 = Pipeline::embedded_default();
+    let d0 = literal();
     for (file, freed) in [
         ("pipelines/wave-effect-paper-calibrated.toml", "all"),
         (
@@ -173,6 +173,114 @@ fn committed_calibrated_presets_are_valid_fits() {
             assert!(!meta.fit_knobs.is_empty(), "{file}");
         }
     }
-    // The default stays D0.
+    // The literal pipeline is D0.
     assert_eq!(d0.file.model, wavestrike::model::ModelSwitches::default());
+}
+
+fn literal() -> Pipeline {
+    Pipeline::from_path(&common::root().join("pipelines/wave-effect-paper-literal.toml")).unwrap()
+}
+
+/// The physical preset keeps eqs 8-12 as printed, frees no fit knob, and is the embedded default.
+#[test]
+fn physical_preset_keeps_the_papers_coefficients_and_is_the_default() {
+    let file = common::root().join("pipelines/wave-effect-paper-physical.toml");
+    let p = Pipeline::from_path(&file).unwrap();
+    assert!(p.source_toml.contains("CALIBRATED PHYSICAL PRESET"));
+    let m = &p.file.model;
+    assert_eq!((m.k_cd, m.k_cl, m.k_cm, m.k_cm_tail), (1.0, 1.0, 1.0, 1.0));
+    let d0 = wavestrike::model::ModelSwitches::default();
+    assert_eq!(
+        (
+            m.theta_exponent,
+            m.cm_nose_reynolds_exponent,
+            m.cl_omega_exponent
+        ),
+        (
+            d0.theta_exponent,
+            d0.cm_nose_reynolds_exponent,
+            d0.cl_omega_exponent
+        )
+    );
+    assert_eq!((m.entry.alpha_exponent, m.entry.speed_exponent), (1.0, 0.0));
+    let meta = p
+        .file
+        .calibration
+        .as_ref()
+        .unwrap()
+        .result
+        .as_ref()
+        .unwrap();
+    assert_eq!(meta.freed, "physical");
+    assert!(meta.fit_knobs.is_empty() && meta.outside_paper_knobs.is_empty());
+    assert!(meta
+        .physical_knobs
+        .contains(&"model.center_of_pressure_m".to_string()));
+    assert!(m.center_of_pressure_m > 0.0 && m.center_of_pressure_m <= p.body.length_m / 2.0);
+    assert!(m.pitch_damping_coeff > 0.0);
+    assert_eq!(
+        Pipeline::embedded_default().hash(),
+        p.hash(),
+        "the embedded default is the physical preset"
+    );
+}
+
+/// The physical preset's claims (median and worst cell error over the paper's 63 consistent
+/// cells) recomputed from a fresh run of it and the paper's table parsed here.
+#[test]
+fn physical_preset_claims_hold_in_a_fresh_run() {
+    let file = common::root().join("pipelines/wave-effect-paper-physical.toml");
+    let p = Pipeline::from_path(&file).unwrap();
+    let meta = p.file.calibration.clone().unwrap().result.unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("physical");
+    // The same pipeline without the full-rate MCAP (outputs do not change the numbers).
+    let copy = dir.path().join("physical.toml");
+    let text = std::fs::read_to_string(&file).unwrap() + "\n[outputs.mcap]\nenabled = false\n";
+    std::fs::write(&copy, text).unwrap();
+    common::run_pipeline(&copy, &out, &[]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let csv = std::fs::read_to_string(common::root().join("data/paper-tables.csv")).unwrap();
+    let mut errors = Vec::new();
+    for line in csv.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let f: Vec<&str> = line.split(',').collect();
+        if f[8] == "true" {
+            continue;
+        }
+        let num = |i: usize| f[i].parse::<f64>().unwrap();
+        let case = summary["cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| {
+                c["impact_speed_mps"].as_f64() == Some(num(1))
+                    && c["peakedness_n"].as_f64() == Some(num(2))
+                    && c["slope_sigma"].as_f64() == Some(num(3))
+            })
+            .expect("every paper case is in the preset");
+        let depth = case["depths"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|d| (d["depth_m"].as_f64().unwrap() - num(4)).abs() < 1e-9)
+            .expect("every paper depth is in the preset");
+        for (key, col) in [("q05_m", 5), ("q50_m", 6), ("q95_m", 7)] {
+            let model = depth[key].as_f64().expect("the depth is reached");
+            errors.push((model / num(col)).ln().abs());
+        }
+    }
+    assert_eq!(errors.len(), 63);
+    errors.sort_by(f64::total_cmp);
+    let median = errors[31];
+    let max = errors[62];
+    assert!(
+        (median.exp() - meta.median_factor).abs() < 1e-9 * meta.median_factor,
+        "median ×{} vs the preset's ×{}",
+        median.exp(),
+        meta.median_factor
+    );
+    assert!((max.exp() - meta.max_factor).abs() < 1e-9 * meta.max_factor);
+    // Issue 20's targets with every multiplier at 1.
+    assert!(median.exp() <= 1.25 && max.exp() <= 3.0);
 }

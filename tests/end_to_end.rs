@@ -27,7 +27,8 @@ fn embedded_pipeline_is_the_papers_four_cases() {
     assert_eq!(p.depths_m(), &[12.2, 50.0, 91.4, 150.0, 200.0, 250.0]);
     assert!(p.cases.iter().all(|c| c.member_count() == 101));
     let file =
-        Pipeline::from_path(&common::root().join("pipelines/wave-effect-paper.toml")).unwrap();
+        Pipeline::from_path(&common::root().join("pipelines/wave-effect-paper-physical.toml"))
+            .unwrap();
     assert_eq!(file.hash(), p.hash());
 }
 

@@ -70,7 +70,7 @@ fn paper_args(out: &Path) -> Vec<String> {
     vec![
         "run".into(),
         common::root()
-            .join("pipelines/wave-effect-paper.toml")
+            .join("pipelines/wave-effect-paper-literal.toml")
             .display()
             .to_string(),
         "--out".into(),

@@ -198,7 +198,7 @@ fn synthetic_drift(depth_m: f64, s: f64) -> Option<f64> {
 #[test]
 fn paper_pipeline_cases_and_depths_match_the_paper_cells_on_constructed_input() {
     // The paper pipeline plus a depth and a case the paper does not have.
-    let text = fs::read_to_string(common::root().join("pipelines/wave-effect-paper.toml"))
+    let text = fs::read_to_string(common::root().join("pipelines/wave-effect-paper-literal.toml"))
         .unwrap()
         .replace("depths_m = [12.2, 50.0, 91.4, 150.0, 200.0, 250.0]", "depths_m = [12.2, 50.0, 91.4, 100.0, 150.0, 200.0, 250.0]")
         + "\n[[cases]]\nname = \"extra\"\nimpact_speed_mps = 250.0\npeakedness_n = 10.0\nslope_sigma = 0.2\nintervals = 10\n";
@@ -340,4 +340,58 @@ fn paper_pipeline_cases_and_depths_match_the_paper_cells_on_constructed_input() 
             "{f} differs"
         );
     }
+}
+
+/// The D0 values report.md sets beside a run (data/d0-paper-run.csv) are those of a fresh run of
+/// the literal pipeline; `WAVESTRIKE_REGENERATE_D0=1` rewrites the file from that run.
+#[test]
+fn d0_reference_is_a_fresh_run_of_the_literal_pipeline() {
+    use wavestrike::pipeline::{run, RunOptions};
+    use wavestrike::report::paper::{paper_cells, TABLE_HEADER};
+    let p = Pipeline::from_path(&common::root().join("pipelines/wave-effect-paper-literal.toml"))
+        .unwrap();
+    let result = run(&p, &RunOptions::default()).unwrap();
+    let mut text = format!("{TABLE_HEADER}\n");
+    for cell in paper_cells() {
+        let (_, case) = result
+            .cases
+            .iter()
+            .enumerate()
+            .find(|(_, c)| {
+                (
+                    c.case.impact_speed_mps,
+                    c.case.peakedness_n,
+                    c.case.slope_sigma,
+                ) == (cell.impact_speed_mps, cell.peakedness_n, cell.slope_sigma)
+            })
+            .expect("the literal pipeline has every paper case");
+        let d = p
+            .depths_m()
+            .iter()
+            .position(|&d| d == cell.depth_m)
+            .expect("and every paper depth");
+        let st = &case.statistics[d];
+        let q = |v: Option<f64>| format!("{:.4}", v.expect("D0 reaches every paper depth"));
+        text.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{}\n",
+            cell.case,
+            cell.impact_speed_mps,
+            cell.peakedness_n,
+            cell.slope_sigma,
+            cell.depth_m,
+            q(st.q05_m),
+            q(st.q50_m),
+            q(st.q95_m),
+            cell.inconsistent
+        ));
+    }
+    let path = common::root().join("data/d0-paper-run.csv");
+    if std::env::var_os("WAVESTRIKE_REGENERATE_D0").is_some() {
+        fs::write(&path, &text).unwrap();
+    }
+    assert_eq!(
+        fs::read_to_string(&path).unwrap(),
+        text,
+        "data/d0-paper-run.csv is stale: WAVESTRIKE_REGENERATE_D0=1 cargo test --test report d0_reference"
+    );
 }

@@ -357,6 +357,77 @@ fn d0_differences(pipeline: &Pipeline) -> Vec<String> {
     diffs
 }
 
+/// The paper, this run and the literal reading D0 side by side (D0 from `data/d0-paper-run.csv`),
+/// for a run whose model is not D0.
+fn render_d0_beside(
+    s: &mut String,
+    pipeline: &Pipeline,
+    summary: &Summary,
+    comps: &[Comparison],
+    ours: &Option<Agreement>,
+) {
+    let d0_comps: Vec<Comparison> = comps
+        .iter()
+        .map(|k| Comparison {
+            ours_m: paper::d0_cell(k.paper_case, k.depth_m).map(|c| c.value(k.quantile)),
+            ..k.clone()
+        })
+        .collect();
+    if d0_comps.iter().all(|k| k.ours_m.is_none()) {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "### This run beside the paper and the literal reading D0
+"
+    );
+    let _ = writeln!(s, "D0 is `pipelines/wave-effect-paper-literal.toml` (eqs 8-12 as printed, entry α0 = φ, no centre of pressure or damping), its values from `data/d0-paper-run.csv`.\n");
+    let _ = writeln!(s, "- This run: {}.", agreement_line(ours));
+    let _ = writeln!(
+        s,
+        "- D0: {}.\n",
+        agreement_line(&agreement(d0_comps.iter()))
+    );
+    for q in Quantile::TABLE_ORDER {
+        let mut header = String::from("| depth (m) |");
+        let mut rule = String::from("|---|");
+        for c in &summary.cases {
+            let _ = write!(header, " {0} paper | {0} ours | {0} D0 |", c.name);
+            rule.push_str("---|---|---|");
+        }
+        let _ = writeln!(s, "{} (m):\n\n{header}\n{rule}", q.label());
+        for d in pipeline.depths_m() {
+            let _ = write!(s, "| {} |", fmt_num(*d));
+            for c in &summary.cases {
+                let find = |v: &[Comparison]| {
+                    v.iter()
+                        .find(|k| {
+                            k.quantile == q
+                                && k.case_name == c.name
+                                && paper::same_parameter(k.depth_m, *d)
+                        })
+                        .cloned()
+                };
+                match (find(comps), find(&d0_comps)) {
+                    (Some(k), Some(z)) => {
+                        let star = if k.inconsistent { "*" } else { "" };
+                        let _ = write!(
+                            s,
+                            " {}{star} | {} | {} |",
+                            k.paper_m,
+                            opt(k.ours_m),
+                            opt(z.ours_m)
+                        );
+                    }
+                    _ => s.push_str(" — | — | — |"),
+                }
+            }
+            s.push('\n');
+        }
+        s.push('\n');
+    }
+}
+
 fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -> String {
     let mut s = String::new();
     let d0 = d0_differences(pipeline);
@@ -478,6 +549,9 @@ fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -
     let all = agreement(comps.iter());
     let _ = writeln!(s, "### Agreement over Tables 1-3\n");
     let _ = writeln!(s, "All three tables: {}.\n", agreement_line(&all));
+    if !d0.is_empty() {
+        render_d0_beside(&mut s, pipeline, summary, &comps, &all);
+    }
     let depths_compared: Vec<f64> = {
         let mut v: Vec<f64> = comps
             .iter()

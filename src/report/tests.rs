@@ -361,7 +361,7 @@ fn finding_7_needs_zero_drift_at_zero_slope() {
 
 #[test]
 fn report_shows_ours_paper_and_ratio_and_marks_inconsistent_cells() {
-    let pipeline = crate::config::Pipeline::embedded_default();
+    let pipeline = literal_pipeline();
     let s = paper_like(1.0);
     let text = render_report(&pipeline, &s, &[]);
     // Table 1, 12.2 m: ours = paper = 0.16 for cases 1 and 2 (ratio 1).
@@ -392,6 +392,33 @@ fn report_shows_ours_paper_and_ratio_and_marks_inconsistent_cells() {
     ));
     // No run-specific text: rendering twice gives the same bytes.
     assert_eq!(text, render_report(&pipeline, &s, &[]));
+}
+
+fn literal_pipeline() -> crate::config::Pipeline {
+    crate::config::Pipeline::from_toml(
+        include_str!("../../pipelines/wave-effect-paper-literal.toml"),
+        "wave-effect-paper-literal.toml",
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_run_that_is_not_d0_is_set_beside_the_paper_and_d0() {
+    let pipeline = crate::config::Pipeline::embedded_default();
+    let s = paper_like(1.0);
+    let text = render_report(&pipeline, &s, &[]);
+    assert!(text.contains("Model: **not D0**"), "{text}");
+    assert!(text.contains("### This run beside the paper and the literal reading D0"));
+    // Case 1 at 12.2 m, q0.5: the paper's 0.16, ours (= the paper here) and D0's committed value.
+    let d0 = paper::d0_cell(1, 12.2).unwrap().q50_m;
+    assert!(
+        text.contains(&format!("| 12.2 | 0.16 | 0.16 | {} |", fmt_num(d0))),
+        "{text}"
+    );
+    // The literal pipeline itself is D0: no such section.
+    let literal = render_report(&literal_pipeline(), &s, &[]);
+    assert!(!literal.contains("literal reading D0\n\nD0 is"));
+    assert!(!literal.contains("### This run beside the paper"));
 }
 
 #[test]

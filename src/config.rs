@@ -23,6 +23,20 @@ pub const DEFAULT_PIPELINE_NAME: &str = "pipelines/wave-effect-paper.toml (embed
 pub const MAX_MEMBERS_PER_CASE: u32 = 10_000_000;
 /// Largest number of requested depths.
 pub const MAX_DEPTHS: usize = 10_000;
+/// Longest pipeline or case name (bytes). A name becomes a directory and the stem of file names
+/// (`mcap/<case>.shard-KKKKK-of-NNNNN.mcap`, and its temporary `.<file>.<pid>.tmp`), which must
+/// stay below the 255-byte file-name limit of common file systems with room to spare.
+pub const MAX_NAME_LEN: usize = 128;
+/// Device names Windows reserves in every directory, whatever the letter case or extension
+/// (`con.txt` is the console too); refused so that outputs copy to any file system.
+pub const RESERVED_NAMES: &[&str] = &[
+    "CON", "PRN", "AUX", "NUL", "COM0", "COM1", "COM2", "COM3", "COM4", "COM5", "COM6", "COM7",
+    "COM8", "COM9", "LPT0", "LPT1", "LPT2", "LPT3", "LPT4", "LPT5", "LPT6", "LPT7", "LPT8", "LPT9",
+];
+/// What a valid pipeline or case name is, as error messages state it.
+pub fn name_rule() -> String {
+    format!("a single path component: 1 to {MAX_NAME_LEN} ASCII letters, digits, '-', '_' or '.', not starting or ending with '.' (so not '.' or '..'), and not a reserved device name (CON, PRN, AUX, NUL, COM0-9, LPT0-9, in any letter case, with or without an extension)")
+}
 
 fn d_s_max() -> f64 {
     5.0
@@ -422,6 +436,51 @@ impl Checker<'_> {
     }
 }
 
+/// Why `name` cannot name a directory or a file stem, if it cannot.
+pub fn name_problem(name: &str) -> Option<String> {
+    let stem = name.split('.').next().unwrap_or("");
+    let why = if name.is_empty() {
+        "it is empty"
+    } else if name.len() > MAX_NAME_LEN {
+        return Some(format!("it is longer than {MAX_NAME_LEN} bytes"));
+    } else if !name
+        .chars()
+        .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+    {
+        "it holds a character other than ASCII letters, digits, '-', '_' and '.' (a path separator or a space, say)"
+    } else if name.starts_with('.') {
+        "it starts with '.' ('.' and '..' are directories, other such names are hidden)"
+    } else if name.ends_with('.') {
+        "it ends with '.' (Windows drops a trailing dot, so `a.` and `a` would clash)"
+    } else if RESERVED_NAMES.iter().any(|r| r.eq_ignore_ascii_case(stem)) {
+        "it is a reserved device name on Windows"
+    } else {
+        return None;
+    };
+    Some(why.to_string())
+}
+
+/// A pipeline or case name must be one safe path component ([`name_rule`]): it names `names`.
+fn check_name(c: &Checker, key: &str, name: &str, names: &str) -> Result<(), ConfigError> {
+    match name_problem(name) {
+        None => Ok(()),
+        Some(why) => {
+            // A 300-character name is shown by its start and length, not in full.
+            let shown = if name.len() > MAX_NAME_LEN {
+                let start: String = name.chars().take(32).collect();
+                format!("{start:?}... ({} bytes)", name.len())
+            } else {
+                format!("{name:?}")
+            };
+            Err(c.invalid(
+                key,
+                shown,
+                format!("{why}; allowed {}; it names {names}", name_rule()),
+            ))
+        }
+    }
+}
+
 impl Pipeline {
     /// Read and validate a pipeline file.
     pub fn from_path(path: &Path) -> Result<Pipeline, ConfigError> {
@@ -453,14 +512,7 @@ impl Pipeline {
         source_name: &str,
     ) -> Result<Pipeline, ConfigError> {
         let c = Checker { file: source_name };
-        if file.name.trim().is_empty()
-            || !file
-                .name
-                .chars()
-                .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
-        {
-            return Err(c.invalid("name", format!("{:?}", file.name), "allowed a non-empty name of ASCII letters, digits, '-', '_' or '.' (it names the output directory)"));
-        }
+        check_name(&c, "name", &file.name, "the output directory out/<name>")?;
         // A sweep supplies the cases (and maybe the depths) in place of `[[cases]]`.
         let expanded = match &file.sweep {
             None => None,
@@ -578,19 +630,22 @@ impl Pipeline {
                 Some(sw) => sw.key_of(f),
                 None => format!("cases[{i}].{f}"),
             };
-            if cc.name.trim().is_empty()
-                || !cc
-                    .name
-                    .chars()
-                    .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
-            {
-                return Err(c.invalid(&k("name"), format!("{:?}", cc.name), "allowed a non-empty name of ASCII letters, digits, '-', '_' or '.' (it names output files)"));
-            }
-            if cases.iter().any(|o| o.name == cc.name) {
+            check_name(
+                &c,
+                &k("name"),
+                &cc.name,
+                "output files such as mcap/<name>.shard-K-of-N.mcap",
+            )?;
+            // Case names become file names: `A` and `a` are one file on a case-insensitive file
+            // system (macOS, Windows, many network shares), so they count as the same name.
+            if let Some(o) = cases.iter().find(|o| o.name.eq_ignore_ascii_case(&cc.name)) {
                 return Err(c.invalid(
                     &k("name"),
                     format!("{:?}", cc.name),
-                    "allowed a name no earlier case has (case names are unique)",
+                    format!(
+                        "allowed a name no earlier case has, ignoring letter case (case names are unique; it clashes with case {:?}, and they would name the same files on a case-insensitive file system)",
+                        o.name
+                    ),
                 ));
             }
             c.positive(&k("impact_speed_mps"), cc.impact_speed_mps)?;

@@ -134,7 +134,14 @@ const NONNEG: &str = "a finite number >= 0";
 const UNIT: &str = "0 < value < 1";
 const U64: &str = "allowed a whole number in [0, 18446744073709551615]";
 
+/// What every name check's error states.
+const NAME: &str = "a single path component";
+
 fn rows() -> Vec<Row> {
+    // A 300-byte name, shown in errors by its first 32 bytes and its length.
+    let long_name = "x".repeat(300);
+    let long_shown: &'static str =
+        Box::leak(format!("\"{}\"... (300 bytes)", &long_name[..32]).into_boxed_str());
     let many_depths = format!(
         "[{}]",
         (1..=10_001)
@@ -226,6 +233,48 @@ fn rows() -> Vec<Row> {
             vec![set("", "name", "\"my run\"")],
             "\"my run\"",
             "ASCII letters, digits",
+        ),
+        row(
+            "name-dotdot",
+            "name",
+            vec![set("", "name", "\"..\"")],
+            "\"..\"",
+            NAME,
+        ),
+        row(
+            "name-dot",
+            "name",
+            vec![set("", "name", "\".\"")],
+            "\".\"",
+            NAME,
+        ),
+        row(
+            "name-hidden",
+            "name",
+            vec![set("", "name", "\".hidden\"")],
+            "\".hidden\"",
+            NAME,
+        ),
+        row(
+            "name-separator",
+            "name",
+            vec![set("", "name", "\"a/b\"")],
+            "\"a/b\"",
+            NAME,
+        ),
+        row(
+            "name-reserved",
+            "name",
+            vec![set("", "name", "\"CON\"")],
+            "\"CON\"",
+            NAME,
+        ),
+        row(
+            "name-too-long",
+            "name",
+            vec![set("", "name", format!("\"{long_name}\""))],
+            long_shown,
+            NAME,
         ),
         row(
             "seed-negative",
@@ -767,6 +816,59 @@ fn rows() -> Vec<Row> {
             "case names are unique",
         ),
         row(
+            "case-name-dotdot",
+            "cases[0].name",
+            vec![set("cases[0]", "name", "\"..\"")],
+            "\"..\"",
+            NAME,
+        ),
+        row(
+            "case-name-dot",
+            "cases[0].name",
+            vec![set("cases[0]", "name", "\".\"")],
+            "\".\"",
+            NAME,
+        ),
+        row(
+            "case-name-hidden",
+            "cases[0].name",
+            vec![set("cases[0]", "name", "\".hidden\"")],
+            "\".hidden\"",
+            NAME,
+        ),
+        row(
+            "case-name-separator",
+            "cases[0].name",
+            vec![set("cases[0]", "name", "\"a/b\"")],
+            "\"a/b\"",
+            NAME,
+        ),
+        row(
+            "case-name-reserved",
+            "cases[0].name",
+            vec![set("cases[0]", "name", "\"aux.1\"")],
+            "\"aux.1\"",
+            NAME,
+        ),
+        row(
+            "case-name-too-long",
+            "cases[0].name",
+            vec![set("cases[0]", "name", format!("\"{long_name}\""))],
+            long_shown,
+            NAME,
+        ),
+        row(
+            "case-name-letter-case",
+            "cases[1].name",
+            {
+                let mut e = dup_case();
+                e[0] = set("cases[1]", "name", "\"A\"");
+                e
+            },
+            "\"A\"",
+            "ignoring letter case",
+        ),
+        row(
             "case-impact-speed",
             "cases[0].impact_speed_mps",
             vec![set("cases[0]", "impact_speed_mps", "0.0")],
@@ -1072,6 +1174,11 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
     let minimal = minimal.to_string_lossy().into_owned();
     let out = tmp.join("cli-out").to_string_lossy().into_owned();
     let earlier = earlier.to_string_lossy().into_owned();
+    // A directory wavestrike did not write, with a file of a name a run writes.
+    let foreign = tmp.join("foreign");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("report.md"), "my notes").unwrap();
+    let foreign = foreign.to_string_lossy().into_owned();
     let run = |extra: &[&str]| {
         let mut v: Vec<String> = vec![
             "run".into(),
@@ -1123,6 +1230,8 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
         c("cli-env-count-zero", run(&[]), vec![("SLURM_ARRAY_TASK_ID", "0"), ("SLURM_ARRAY_TASK_COUNT", "0")], vec!["environment variable SLURM_ARRAY_TASK_COUNT: shard count = 0 is out of range"]),
         c("cli-pipeline-missing", vec!["run".into(), tmp.join("missing.toml").to_string_lossy().into_owned(), "--out".into(), out.clone()], vec![], vec!["missing.toml: cannot read"]),
         c("cli-out-conflict", vec!["run".into(), minimal.clone(), "--out".into(), earlier.clone(), "--quiet".into()], vec![], vec!["already holds results of another pipeline", "--force"]),
+        c("cli-out-foreign", vec!["run".into(), smoke.clone(), "--out".into(), foreign.clone(), "--quiet".into()], vec![], vec!["is not empty and was not written by wavestrike", "`report.md`", "--force"]),
+        c("cli-verify-not-output", vec!["verify".into(), out.clone()], vec![], vec!["is not a wavestrike output directory", "pipeline.toml"]),
         c("cli-traj-speed-nan", traj(&[("--impact-speed", "nan")]), vec![], vec!["--impact-speed", "not finite"]),
         c("cli-traj-speed-negative", traj(&[("--impact-speed", "-5")]), vec![], vec!["--impact-speed = -5 is out of range: allowed a finite number > 0"]),
         c("cli-traj-sigma-inf", traj(&[("--slope-sigma", "inf")]), vec![], vec!["--slope-sigma", "not finite"]),

@@ -60,10 +60,15 @@ fn ensure_font() -> Result<(), SinkError> {
 
 /// File-name stems of the cases: the name reduced to `[A-Za-z0-9_-]`, made unique.
 fn case_slugs(summary: &Summary) -> Vec<String> {
+    unique_stems(summary.cases.iter().map(|c| c.name.as_str()))
+}
+
+/// Each name reduced to `[A-Za-z0-9_-]`, unique ignoring letter case (so no two stems name one
+/// file on a case-insensitive file system): a clash gets the name's position appended.
+fn unique_stems<'a>(names: impl Iterator<Item = &'a str>) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
-    for (i, c) in summary.cases.iter().enumerate() {
-        let mut s: String = c
-            .name
+    for (i, name) in names.enumerate() {
+        let mut s: String = name
             .chars()
             .map(|ch| {
                 if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
@@ -73,12 +78,21 @@ fn case_slugs(summary: &Summary) -> Vec<String> {
                 }
             })
             .collect();
-        if s.is_empty() || out.contains(&s) {
+        while s.is_empty() || out.iter().any(|o| o.eq_ignore_ascii_case(&s)) {
             s = format!("{s}{}", i + 1);
         }
         out.push(s);
     }
     out
+}
+
+#[cfg(test)]
+mod stem_tests {
+    #[test]
+    fn stems_stay_unique_ignoring_letter_case() {
+        let stems = super::unique_stems(["a.b", "A_b", "a_b2", "case1"].into_iter());
+        assert_eq!(stems, ["a_b", "A_b2", "a_b23", "case1"]);
+    }
 }
 
 /// One figure of a run; `case` indexes the summary's cases.

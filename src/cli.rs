@@ -10,8 +10,12 @@ use crate::pipeline::Shard;
 
 /// Exit code of bad input (a usage or configuration error), distinct from runtime failures.
 pub const EXIT_BAD_INPUT: u8 = 2;
-/// Exit code of a runtime failure (an output error, a thread pool that cannot start).
+/// Exit code of a runtime failure (an output error, a thread pool that cannot start, a damaged
+/// output found by `stats` or `verify`).
 pub const EXIT_RUNTIME: u8 = 1;
+/// Exit code when another process holds the lock of the shard (or whole-run products) this one
+/// would write: nothing was done, and a later rerun is safe.
+pub const EXIT_BUSY: u8 = 3;
 /// Largest `--threads`: far above any machine, low enough that a typo cannot exhaust the OS.
 pub const MAX_THREADS: usize = 4096;
 
@@ -36,6 +40,9 @@ pub enum Command {
     Stats(StatsArgs),
     /// Check a pipeline file and print the resolved configuration, without running it.
     Validate(ValidateArgs),
+    /// Check every file of an output directory against its manifests (sizes and SHA-256); exit 1
+    /// on any mismatch, naming the file and its shard.
+    Verify(VerifyArgs),
     /// Fit the model's unpublished knobs to a reference table of drift quantiles.
     Calibrate(crate::calibrate_cli::CalibrateArgs),
 }
@@ -105,7 +112,8 @@ pub struct RunArgs {
     /// Number of shards; falls back to SLURM_ARRAY_TASK_COUNT or BATCH_TASK_COUNT.
     #[arg(long, value_parser = positive_u32)]
     pub shard_count: Option<u32>,
-    /// Overwrite an output directory that holds a different pipeline's results.
+    /// Replace a different pipeline's results in the output directory, write into a non-empty
+    /// directory wavestrike did not create, and redo a shard that is already complete.
     #[arg(long)]
     pub force: bool,
     /// Print nothing but errors.
@@ -150,6 +158,15 @@ pub struct StatsArgs {
 #[derive(Args, Debug)]
 pub struct ValidateArgs {
     pub pipeline: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct VerifyArgs {
+    /// Output directory of a run (one shard or all).
+    pub out: PathBuf,
+    /// Worker threads for hashing the files (default: all cores).
+    #[arg(long, value_parser = thread_count)]
+    pub threads: Option<usize>,
 }
 
 /// Scheduler variables holding this task's index, in the order they are consulted.

@@ -9,8 +9,8 @@ use anyhow::Context;
 use clap::Parser;
 
 use wavestrike::cli::{
-    resolve_shard, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs, EXIT_BAD_INPUT,
-    EXIT_RUNTIME,
+    resolve_shard, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs, VerifyArgs,
+    EXIT_BAD_INPUT, EXIT_BUSY, EXIT_RUNTIME,
 };
 use wavestrike::config::{ConfigError, Pipeline};
 use wavestrike::integrate::Method;
@@ -21,6 +21,28 @@ use wavestrike::{output, trajectory_cli};
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 struct BadInput(String);
+
+/// Another process holds the lock of what this one would write (exit [`EXIT_BUSY`]).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct Busy(String);
+
+/// Sort output-directory errors by exit code: a directory that must not be written into is bad
+/// input, a lock held elsewhere is "busy", the rest are runtime failures.
+fn classify(e: output::OutputError) -> anyhow::Error {
+    use output::OutputError as E;
+    match e {
+        E::Conflict(_) | E::Foreign { .. } | E::NotOutputDir(_) => BadInput(e.to_string()).into(),
+        E::Busy { .. } => Busy(e.to_string()).into(),
+        other => other.into(),
+    }
+}
+
+fn print_notes(notes: &[String]) {
+    for n in notes {
+        eprintln!("wavestrike: {n}");
+    }
+}
 
 fn load_pipeline(path: Option<&PathBuf>) -> anyhow::Result<Pipeline> {
     match path {
@@ -39,15 +61,14 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(pipeline.name()));
-    let guard =
-        output::OutputDir::prepare(&out, &pipeline, shard, args.force).map_err(|e| match e {
-            output::OutputError::Conflict(msg) => anyhow::Error::from(BadInput(msg)),
-            other => anyhow::Error::from(other),
-        })?;
+    let guard = output::OutputDir::prepare(&out, &pipeline, shard, args.force).map_err(classify)?;
+    if !args.quiet {
+        print_notes(&guard.notes);
+    }
     if guard.already_complete {
         if !args.quiet {
             eprintln!(
-                "wavestrike: shard {} of {} of `{}` is already complete in {} (its manifest exists); nothing to do",
+                "wavestrike: shard {} of {} of `{}` is already complete in {} (its manifest exists and every file matches it); nothing to do",
                 shard.index,
                 shard.count,
                 pipeline.name(),
@@ -109,10 +130,45 @@ fn cmd_stats(args: StatsArgs) -> anyhow::Result<()> {
     let pool = pipeline::thread_pool(args.threads).context("starting the worker threads")?;
     let report = pool
         .install(|| output::recompute_stats(&args.out))
+        .map_err(classify)
         .with_context(|| format!("recomputing statistics in {}", args.out.display()))?;
+    print_notes(&report.notes);
     print_stdout(&report.table)?;
     eprintln!("{}", report.footer);
     Ok(())
+}
+
+fn cmd_verify(args: VerifyArgs) -> anyhow::Result<()> {
+    let pool = pipeline::thread_pool(args.threads).context("starting the worker threads")?;
+    let report = pool
+        .install(|| wavestrike::verify::verify_dir(&args.out))
+        .map_err(classify)
+        .with_context(|| format!("verifying {}", args.out.display()))?;
+    for f in &report.findings {
+        eprintln!("{}: {f}", args.out.display());
+    }
+    let account = format!(
+        "{} files ({} bytes) checked against their manifests; {} of {} shards complete{}",
+        report.files_checked,
+        report.bytes_checked,
+        report.shards_complete,
+        report.shard_count,
+        if report.stats_recorded {
+            "; whole-run products of `wavestrike stats` recorded"
+        } else {
+            ""
+        }
+    );
+    if report.ok() {
+        println!("{}: ok: {account}", args.out.display());
+        Ok(())
+    } else {
+        Err(anyhow::anyhow!(
+            "{} does not match its manifests: {} problem(s) (listed above); {account}",
+            args.out.display(),
+            report.findings.len()
+        ))
+    }
 }
 
 fn cmd_validate(args: ValidateArgs) -> anyhow::Result<()> {
@@ -142,6 +198,7 @@ fn main() -> ExitCode {
         Command::Trajectory(a) => cmd_trajectory(a),
         Command::Stats(a) => cmd_stats(a),
         Command::Validate(a) => cmd_validate(a),
+        Command::Verify(a) => cmd_verify(a),
         Command::Calibrate(a) => match wavestrike::calibrate_cli::run(&a) {
             Ok(text) => print_stdout(&text),
             Err(wavestrike::calibrate_cli::CalibrateCliError::BadInput(m)) => {
@@ -153,11 +210,13 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let bad_input = e.downcast_ref::<BadInput>().is_some()
-                || e.chain().any(|c| c.downcast_ref::<BadInput>().is_some());
+            let bad_input = e.chain().any(|c| c.downcast_ref::<BadInput>().is_some());
+            let busy = e.chain().any(|c| c.downcast_ref::<Busy>().is_some());
             eprintln!("error: {e:#}");
             ExitCode::from(if bad_input {
                 EXIT_BAD_INPUT
+            } else if busy {
+                EXIT_BUSY
             } else {
                 EXIT_RUNTIME
             })

@@ -3,9 +3,12 @@
 //!
 //! ```text
 //! OUT/
+//!   .wavestrike/                   marks the directory as wavestrike's (created first); lock files
 //!   pipeline.toml                  the pipeline text (identifies the run; shards must agree)
 //!   manifest.json                  merged view of manifests/ (hash, seed, version, shards, timings, failures)
-//!   manifests/shard-K-of-N.json    one per completed shard: its presence means "done, skip on rerun"
+//!   manifests/shard-K-of-N.json    one per completed shard, with the size and SHA-256 of each of its
+//!                                  files: a rerun skips the shard only if every file still matches
+//!   manifests/stats.json           the same for the whole-run products `wavestrike stats` wrote
 //!   summary.json, report.md, figures/   whole-run products (single process, or `wavestrike stats`)
 //!   drift/shard=K-of-N/part-0.parquet, members/shard=K-of-N/…, stats/shard=all/…
 //!   mcap/<case>.shard-K-of-N.mcap
@@ -13,15 +16,18 @@
 //! ```
 //! Every file is written under a temporary name and renamed when complete, so a killed run leaves
 //! no incomplete file under a final name, and a shard's files are named by the shard alone so
-//! concurrent shards on shared storage never write the same file.
+//! concurrent shards on shared storage never write the same file. A run writes only into an empty
+//! directory or one marked as wavestrike's, and holds its shard's lock while it writes.
 
-use std::fs;
+use std::fs::{self, File};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
 use crate::config::Pipeline;
+use crate::integrity::{self, FileChecksum};
 use crate::pipeline::{RunResult, Shard};
 use crate::report::{self, CaseDrifts, DriftTable};
 use crate::sinks::atomic::write_atomic;
@@ -34,6 +40,18 @@ pub const PIPELINE_FILE: &str = "pipeline.toml";
 pub const MANIFEST_FILE: &str = "manifest.json";
 pub const MANIFEST_DIR: &str = "manifests";
 pub const SUMMARY_FILE: &str = "summary.json";
+/// The record of the whole-run products `wavestrike stats` wrote, in [`MANIFEST_DIR`].
+pub const STATS_MANIFEST_FILE: &str = "stats.json";
+/// Created first in every output directory: it marks the directory as wavestrike's (a run writes
+/// only into an empty directory or one holding it) and holds the lock files.
+pub const MARKER_DIR: &str = ".wavestrike";
+/// Lock of the merged `manifest.json` (held only while it is rewritten).
+const MANIFEST_LOCK: &str = "manifest";
+/// Top-level entries of whole-run products (a whole run and `wavestrike stats` write them).
+pub const WHOLE_RUN_ENTRIES: &[&str] =
+    &[SUMMARY_FILE, "report.md", "figures", "stats", "clearance"];
+/// Top-level entries of the files each shard writes under its own label.
+pub const SHARD_ENTRIES: &[&str] = &["drift", "members", "mcap"];
 /// Everything `--force` may remove (nothing else in the directory is touched).
 pub const OWNED_ENTRIES: &[&str] = &[
     PIPELINE_FILE,
@@ -62,6 +80,22 @@ pub enum OutputError {
     /// The drift samples on disk do not cover the run (shards missing, rows missing).
     #[error("{0}")]
     Incomplete(String),
+    /// The directory is not empty and nothing in it says wavestrike wrote it.
+    #[error("{} is not empty and was not written by wavestrike (first entry: `{entry}`); refusing to write into it, since files of the same names would be replaced: choose an empty or new --out, or pass --force to write into it anyway", dir.display())]
+    Foreign { dir: PathBuf, entry: String },
+    /// Another process holds the lock of what this one would write.
+    #[error("{what} in {} is being written by another process (it holds the lock {}); refusing to write it twice at once: wait for that process to finish (a rerun then skips or redoes the shard), or stop it", dir.display(), lock.display())]
+    Busy {
+        dir: PathBuf,
+        what: String,
+        lock: PathBuf,
+    },
+    /// A file does not match the manifest that records it.
+    #[error("{0}")]
+    Damaged(String),
+    /// `verify` was pointed at something that is not an output directory.
+    #[error("{0}")]
+    NotOutputDir(String),
 }
 
 /// `shard=K-of-N` label used in file and directory names.
@@ -74,52 +108,89 @@ pub fn shard_label(shard: Shard) -> String {
 pub struct OutputDir {
     pub root: PathBuf,
     pub shard: Shard,
-    /// This shard's manifest already exists for the same pipeline: nothing to do.
+    /// This shard's manifest exists for the same pipeline and every file it records is intact:
+    /// nothing to do.
     pub already_complete: bool,
+    /// What the command should tell the user: why a shard with a manifest runs again, a merged
+    /// manifest rewritten, a lock the file system does not support.
+    pub notes: Vec<String>,
+    /// The shard's lock, held until the last clone is dropped.
+    _lock: Option<Arc<DirLock>>,
 }
 
 impl OutputDir {
-    /// Create `root` if needed, refuse a directory of another pipeline (unless `force`), and
-    /// record the pipeline text. Call only after the pipeline validated.
+    /// Refuse a foreign directory or one of another pipeline (unless `force`; both before
+    /// anything is written), create `root` and its marker, take the shard's lock, record the
+    /// pipeline text, and check a completed shard's files against its manifest. Call only after
+    /// the pipeline validated.
     pub fn prepare(
         root: &Path,
         pipeline: &Pipeline,
         shard: Shard,
         force: bool,
     ) -> Result<OutputDir, OutputError> {
+        let owned = refuse_foreign(root, force)?;
         let existing = root.join(PIPELINE_FILE);
-        if existing.exists() {
-            let text = fs::read_to_string(&existing).map_err(|e| OutputError::Read {
-                path: existing.clone(),
-                message: e.to_string(),
-            })?;
-            if text != pipeline.source_toml {
-                if !force {
-                    return Err(OutputError::Conflict(format!(
-                        "{} already holds results of another pipeline (its {PIPELINE_FILE} differs from {}); refusing to mix results: choose another --out, or pass --force to replace them",
-                        root.display(),
-                        pipeline.source_name
-                    )));
-                }
-                for entry in OWNED_ENTRIES {
-                    let p = root.join(entry);
-                    if p.is_dir() {
-                        fs::remove_dir_all(&p).map_err(|e| SinkError::io(&p, e))?;
-                    } else if p.exists() {
-                        fs::remove_file(&p).map_err(|e| SinkError::io(&p, e))?;
-                    }
+        let other_pipeline = match fs::read_to_string(&existing) {
+            Ok(text) => text != pipeline.source_toml,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
+            Err(e) => {
+                return Err(OutputError::Read {
+                    path: existing.clone(),
+                    message: e.to_string(),
+                })
+            }
+        };
+        if other_pipeline && !force {
+            return Err(OutputError::Conflict(format!(
+                "{} already holds results of another pipeline (its {PIPELINE_FILE} differs from {}); refusing to mix results: choose another --out, or pass --force to replace them",
+                root.display(),
+                pipeline.source_name
+            )));
+        }
+        fs::create_dir_all(root).map_err(|e| SinkError::io(root, e))?;
+        create_marker(root)?;
+        let mut notes = Vec::new();
+        let what = format!("shard {}", shard_text(shard));
+        let lock = lock_for_writing(root, &shard_lock_name(shard), &what, &mut notes)?;
+        // Another pipeline's results go only when this directory is wavestrike's; in a foreign
+        // directory passed with --force nothing but the files this run writes is replaced.
+        if other_pipeline && owned {
+            for entry in OWNED_ENTRIES {
+                let p = root.join(entry);
+                if p.is_dir() {
+                    fs::remove_dir_all(&p).map_err(|e| SinkError::io(&p, e))?;
+                } else if p.exists() {
+                    fs::remove_file(&p).map_err(|e| SinkError::io(&p, e))?;
                 }
             }
         }
-        fs::create_dir_all(root).map_err(|e| SinkError::io(root, e))?;
-        if !existing.exists() {
+        if other_pipeline || !existing.exists() {
             write_atomic(&existing, pipeline.source_toml.as_bytes())?;
         }
-        let already_complete = !force && shard_manifest_path(root, shard).is_file();
+        let mut already_complete = false;
+        if !force && shard_manifest_path(root, shard).exists() {
+            match check_shard(root, pipeline.hash().as_str(), shard, false) {
+                Ok(_) => {
+                    already_complete = true;
+                    if let Some(why) = merged_manifest_problem(root, pipeline)? {
+                        write_merged_manifest(root, pipeline)?;
+                        notes.push(format!("{why}; rewrote it from the shard manifests"));
+                    }
+                }
+                Err(problems) => notes.push(format!(
+                    "shard {} has a manifest, but {}; running the shard again",
+                    shard_text(shard),
+                    problems.join("; ")
+                )),
+            }
+        }
         Ok(OutputDir {
             root: root.to_path_buf(),
             shard,
             already_complete,
+            notes,
+            _lock: Some(Arc::new(lock)),
         })
     }
 
@@ -128,10 +199,116 @@ impl OutputDir {
     }
 }
 
+/// `K of N` for messages.
+fn shard_text(shard: Shard) -> String {
+    format!("{} of {}", shard.index, shard.count)
+}
+
+/// Refuse to write into `root` if it exists, is a non-empty directory and holds neither the
+/// marker nor a manifest (directories written before the marker existed), unless `force`.
+/// Returns whether the directory is wavestrike's. Writes nothing.
+fn refuse_foreign(root: &Path, force: bool) -> Result<bool, OutputError> {
+    if !root.is_dir() {
+        // Missing (created next), or not a directory (creating it fails with a clear error).
+        return Ok(false);
+    }
+    if [MARKER_DIR, MANIFEST_FILE, MANIFEST_DIR]
+        .iter()
+        .any(|e| root.join(e).exists())
+    {
+        return Ok(true);
+    }
+    let mut entries: Vec<String> = fs::read_dir(root)
+        .map_err(|e| SinkError::io(root, e))?
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect();
+    entries.sort();
+    match entries.into_iter().next() {
+        Some(entry) if !force => Err(OutputError::Foreign {
+            dir: root.to_path_buf(),
+            entry,
+        }),
+        _ => Ok(false),
+    }
+}
+
+/// Create the marker directory (idempotent: concurrent shards may race to create it).
+fn create_marker(root: &Path) -> Result<(), OutputError> {
+    let marker = root.join(MARKER_DIR);
+    match fs::create_dir(&marker) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && marker.is_dir() => Ok(()),
+        Err(e) => Err(SinkError::io(&marker, e).into()),
+    }
+}
+
+/// An advisory lock (flock on Linux) on `OUT/.wavestrike/<name>.lock`, released when dropped
+/// (or when the process dies). Lock files are never removed: a new file would be a new lock.
+#[derive(Debug)]
+struct DirLock {
+    _file: Option<File>,
+}
+
+/// Take the lock `name` without waiting: another holder means another process writes the same
+/// files now, and the run is refused ([`OutputError::Busy`]). A file system without locks
+/// (some network mounts) gets a note and no lock (`docs/robustness.md`).
+fn lock_for_writing(
+    root: &Path,
+    name: &str,
+    what: &str,
+    notes: &mut Vec<String>,
+) -> Result<DirLock, OutputError> {
+    let (file, path) = open_lock_file(root, name)?;
+    match file.try_lock() {
+        Ok(()) => Ok(DirLock { _file: Some(file) }),
+        Err(fs::TryLockError::WouldBlock) => Err(OutputError::Busy {
+            dir: root.to_path_buf(),
+            what: what.to_string(),
+            lock: path,
+        }),
+        Err(fs::TryLockError::Error(e)) => {
+            notes.push(format!(
+                "cannot lock {} ({e}): this file system does not support locks, so nothing stops a second process from writing {what} at the same time",
+                path.display()
+            ));
+            Ok(DirLock { _file: None })
+        }
+    }
+}
+
+/// The lock of a shard's files: `shard-K-of-N` (`.lock` added).
+fn shard_lock_name(shard: Shard) -> String {
+    format!("shard-{}", shard_label(shard))
+}
+
+/// Open (creating it empty) the lock file `OUT/.wavestrike/<name>.lock`.
+fn open_lock_file(root: &Path, name: &str) -> Result<(File, PathBuf), OutputError> {
+    let path = root.join(MARKER_DIR).join(format!("{name}.lock"));
+    let file = fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| SinkError::io(&path, e))?;
+    Ok((file, path))
+}
+
+/// Hold `OUT/.wavestrike/manifest.lock` (waiting for it) while `f` rewrites the merged manifest,
+/// so that shards finishing together do not drop each other from it.
+fn with_manifest_lock<T>(
+    root: &Path,
+    f: impl FnOnce() -> Result<T, OutputError>,
+) -> Result<T, OutputError> {
+    create_marker(root)?;
+    let (file, _) = open_lock_file(root, MANIFEST_LOCK)?;
+    // Without lock support the rewrite goes on unguarded (as for the shard lock).
+    let _ = file.lock();
+    f()
+}
+
 /// Where a shard's manifest lives.
 pub fn shard_manifest_path(root: &Path, shard: Shard) -> PathBuf {
-    root.join(MANIFEST_DIR)
-        .join(format!("shard-{}.json", shard_label(shard)))
+    root.join(shard_manifest_rel(shard))
 }
 
 /// A quarantined member: it stopped before the deepest depth (numerical failure, time limit, speed stall).
@@ -165,6 +342,14 @@ pub struct ShardManifest {
     pub host: String,
     pub finished_at_unix_s: u64,
     pub files: Vec<String>,
+    /// Size and SHA-256 of each of `files`, taken after they were written: a rerun skips the
+    /// shard, and `stats` reads it, only while every file still matches.
+    #[serde(default)]
+    pub file_checksums: Vec<FileChecksum>,
+    /// SHA-256 of this manifest's text with this value empty (the last field): tells a damaged
+    /// manifest from a good one.
+    #[serde(default)]
+    pub manifest_sha256: String,
 }
 
 /// `manifest.json`: the merged view of every completed shard.
@@ -180,28 +365,176 @@ pub struct Manifest {
     pub members_integrated: u64,
     pub failed_members: Vec<FailedMember>,
     pub shards: Vec<ShardManifest>,
+    /// SHA-256 of this file's text with this value empty (the last field).
+    #[serde(default)]
+    pub manifest_sha256: String,
 }
 
-/// Read every shard manifest of `root` and write the merged `manifest.json`.
-pub fn write_merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputError> {
+/// `manifests/stats.json`: what `wavestrike stats` read and wrote. No clock or host in it, so the
+/// same drift files give the same bytes.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StatsManifest {
+    pub pipeline: String,
+    pub pipeline_sha256: String,
+    pub crate_version: String,
+    /// The drift files the statistics were computed from.
+    pub inputs: Vec<FileChecksum>,
+    pub files: Vec<String>,
+    pub file_checksums: Vec<FileChecksum>,
+    /// SHA-256 of this file's text with this value empty (the last field).
+    pub manifest_sha256: String,
+}
+
+/// Pretty JSON of `value` (whose last field is an empty `manifest_sha256`), sealed.
+fn sealed_json<T: Serialize>(value: &T, what: &'static str) -> Result<String, OutputError> {
+    let mut text = serde_json::to_string_pretty(value).map_err(|e| SinkError::format(what, e))?;
+    text.push('\n');
+    Ok(integrity::seal(&text).map_err(|e| SinkError::format(what, e))?)
+}
+
+/// Read the sealed manifest `root/rel`; the error names it (relative to `root`) and says what is
+/// wrong with it.
+pub(crate) fn read_sealed<T: serde::de::DeserializeOwned>(
+    root: &Path,
+    rel: &str,
+) -> Result<T, String> {
+    let text = fs::read_to_string(root.join(rel)).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => format!("{rel} is missing"),
+        _ => format!("{rel} cannot be read ({e})"),
+    })?;
+    integrity::check_seal(&text).map_err(|e| format!("{rel} {e}"))?;
+    serde_json::from_str(&text).map_err(|e| format!("{rel} is not a manifest ({e})"))
+}
+
+/// `manifests/shard-K-of-N.json`, relative to the output directory.
+pub fn shard_manifest_rel(shard: Shard) -> String {
+    format!("{MANIFEST_DIR}/shard-{}.json", shard_label(shard))
+}
+
+/// Whether `rel` (a path relative to the output directory) is a whole-run product.
+pub fn is_whole_run_product(rel: &str) -> bool {
+    let top = rel.split('/').next().unwrap_or(rel);
+    WHOLE_RUN_ENTRIES.contains(&top)
+}
+
+/// Check a shard's manifest and every file it records (`shard_files_only`: skip the whole-run
+/// products, which `wavestrike stats` rewrites). Err lists each problem, naming the file.
+pub fn check_shard(
+    root: &Path,
+    pipeline_sha256: &str,
+    shard: Shard,
+    shard_files_only: bool,
+) -> Result<ShardManifest, Vec<String>> {
+    let rel = shard_manifest_rel(shard);
+    let m: ShardManifest = read_sealed(root, &rel).map_err(|e| vec![e])?;
+    let mut problems = Vec::new();
+    if m.pipeline_sha256 != pipeline_sha256 {
+        problems.push(format!(
+            "{rel} records another pipeline (sha256 {}, {PIPELINE_FILE} has {pipeline_sha256})",
+            m.pipeline_sha256
+        ));
+    }
+    if (m.shard_index, m.shard_count) != (shard.index, shard.count) {
+        problems.push(format!(
+            "{rel} records shard {} of {}",
+            m.shard_index, m.shard_count
+        ));
+    }
+    let wanted = |f: &&String| !(shard_files_only && is_whole_run_product(f));
+    if let Some(f) = m
+        .files
+        .iter()
+        .filter(wanted)
+        .find(|f| !m.file_checksums.iter().any(|c| &c.path == *f))
+    {
+        problems.push(format!(
+            "{rel} records no checksum of {f} (written by a wavestrike that did not record checksums)"
+        ));
+    }
+    let records: Vec<FileChecksum> = m
+        .file_checksums
+        .iter()
+        .filter(|c| wanted(&&c.path))
+        .cloned()
+        .collect();
+    for (r, damage) in integrity::check_files(root, &records) {
+        problems.push(format!("{} {damage}", r.path));
+    }
+    if problems.is_empty() {
+        Ok(m)
+    } else {
+        Err(problems)
+    }
+}
+
+/// The shard manifests in `root/manifests/` (`shard-*.json`), sorted by name.
+pub fn shard_manifest_paths(root: &Path) -> Result<Vec<PathBuf>, OutputError> {
     let dir = root.join(MANIFEST_DIR);
+    if !dir.is_dir() {
+        return Ok(Vec::new());
+    }
+    let mut paths: Vec<PathBuf> = fs::read_dir(&dir)
+        .map_err(|e| SinkError::io(&dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("shard-") && n.ends_with(".json"))
+        })
+        .collect();
+    paths.sort();
+    Ok(paths)
+}
+
+/// The shard a `manifests/shard-K-of-N.json` path names, if it names one.
+pub fn shard_of_manifest(path: &Path) -> Option<Shard> {
+    let name = path.file_name()?.to_str()?;
+    parquet::parse_shard_label(name.strip_prefix("shard-")?.strip_suffix(".json")?)
+}
+
+/// Read every shard manifest of `root` and write the merged `manifest.json` (under its lock).
+pub fn write_merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputError> {
+    with_manifest_lock(root, || {
+        let manifest = merged_manifest(root, pipeline)?;
+        let text = sealed_json(&manifest, "manifest.json")?;
+        write_atomic(&root.join(MANIFEST_FILE), text.as_bytes())?;
+        Ok(manifest)
+    })
+}
+
+/// Why `manifest.json` is not what the shard manifests make of it now, if it is not: missing,
+/// damaged, or stale. Compared through the shards' seals, so timings never decide.
+pub fn merged_manifest_problem(
+    root: &Path,
+    pipeline: &Pipeline,
+) -> Result<Option<String>, OutputError> {
+    let on_disk: Manifest = match read_sealed(root, MANIFEST_FILE) {
+        Ok(m) => m,
+        Err(e) => return Ok(Some(e)),
+    };
+    let seals = |m: &Manifest| -> Vec<String> {
+        m.shards.iter().map(|s| s.manifest_sha256.clone()).collect()
+    };
+    let now = merged_manifest(root, pipeline)?;
+    Ok(
+        (seals(&on_disk) != seals(&now) || on_disk.pipeline_sha256 != now.pipeline_sha256).then(
+            || {
+                format!(
+                    "{MANIFEST_FILE} does not list the shard manifests in {MANIFEST_DIR}/ (stale)"
+                )
+            },
+        ),
+    )
+}
+
+/// The merged view of every shard manifest of this pipeline in `root`.
+fn merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputError> {
+    // A damaged or unsealed shard manifest does not count: that shard is not complete (its
+    // next run redoes it, and `wavestrike verify` names the file).
     let mut shards = Vec::new();
-    if dir.is_dir() {
-        let mut paths: Vec<PathBuf> = fs::read_dir(&dir)
-            .map_err(|e| SinkError::io(&dir, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "json"))
-            .collect();
-        paths.sort();
-        for p in paths {
-            let text = fs::read_to_string(&p).map_err(|e| OutputError::Read {
-                path: p.clone(),
-                message: e.to_string(),
-            })?;
-            let m: ShardManifest = serde_json::from_str(&text).map_err(|e| OutputError::Read {
-                path: p.clone(),
-                message: e.to_string(),
-            })?;
+    for p in shard_manifest_paths(root)? {
+        let rel = p.strip_prefix(root).unwrap_or(&p).display().to_string();
+        if let Ok(m) = read_sealed::<ShardManifest>(root, &rel) {
             if m.pipeline_sha256 == pipeline.hash() {
                 shards.push(m);
             }
@@ -229,11 +562,8 @@ pub fn write_merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifes
             .flat_map(|s| s.failed_members.clone())
             .collect(),
         shards,
+        manifest_sha256: String::new(),
     };
-    let mut text = serde_json::to_string_pretty(&manifest)
-        .map_err(|e| SinkError::format("manifest.json", e))?;
-    text.push('\n');
-    write_atomic(&root.join(MANIFEST_FILE), text.as_bytes())?;
     Ok(manifest)
 }
 
@@ -244,6 +574,8 @@ pub struct RunReport {
     pub table: String,
     /// One-line account (stderr).
     pub footer: String,
+    /// What the user should know besides (stderr): a merged manifest rewritten, no lock support.
+    pub notes: Vec<String>,
 }
 
 /// Times one sink and records it.
@@ -391,11 +723,11 @@ pub fn write_run(
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_secs())
             .unwrap_or(0),
+        file_checksums: integrity::checksum_files(&dir.root, &files)?,
         files,
+        manifest_sha256: String::new(),
     };
-    let mut text =
-        serde_json::to_string_pretty(&manifest).map_err(|e| SinkError::format("manifest", e))?;
-    text.push('\n');
+    let text = sealed_json(&manifest, "manifest")?;
     check_pipeline_file(&dir.root, pipeline)?;
     write_atomic(&shard_manifest_path(&dir.root, dir.shard), text.as_bytes())?;
     let merged = write_merged_manifest(&dir.root, pipeline)?;
@@ -411,7 +743,11 @@ pub fn write_run(
         merged.shard_count,
         dir.root.display()
     );
-    Ok(RunReport { table, footer })
+    Ok(RunReport {
+        table,
+        footer,
+        notes: Vec::new(),
+    })
 }
 
 /// The `clearance` dataset and, when figures are on, its figures (sweeps, whole run).
@@ -448,6 +784,16 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         path: p.clone(),
         message: e.to_string(),
     })?;
+    // The whole-run products are what a whole run (shard 0 of 1) writes too: same lock.
+    create_marker(root)?;
+    let mut notes = Vec::new();
+    let lock = Arc::new(lock_for_writing(
+        root,
+        &shard_lock_name(Shard::default()),
+        "the whole-run products (summary, statistics, report, figures)",
+        &mut notes,
+    )?);
+    let inputs = verified_drift_inputs(root, &pipeline)?;
     let table = parquet::read_drift(root)?;
     if table.files.is_empty() {
         return Err(OutputError::Incomplete(format!(
@@ -458,7 +804,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         )));
     }
     let cases = drift_from_disk(&pipeline, &table)?;
-    let inputs: Vec<CaseInput> = cases
+    let case_inputs: Vec<CaseInput> = cases
         .iter()
         .enumerate()
         .map(|(ci, c)| CaseInput {
@@ -469,29 +815,49 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
             statistics: &c.statistics,
         })
         .collect();
-    let summary = Summary::build(&pipeline, &inputs);
+    let summary = Summary::build(&pipeline, &case_inputs);
     summary.write(&root.join(SUMMARY_FILE))?;
-    parquet::write_stats(root, &pipeline, &summary)?;
+    let mut files = vec![
+        SUMMARY_FILE.to_string(),
+        parquet::write_stats(root, &pipeline, &summary)?,
+    ];
     let drifts: Vec<CaseDrifts> = cases
         .iter()
         .enumerate()
         .map(|(ci, c)| c.drift.view(ci, &c.ensemble))
         .collect();
-    report::write_all(root, &pipeline, &summary, &drifts)?;
+    files.extend(report::write_all(root, &pipeline, &summary, &drifts)?);
     if pipeline.file.sweep.is_some() {
         let stats: Vec<&[_]> = cases.iter().map(|c| &c.statistics[..]).collect();
         let dir = OutputDir {
             root: root.to_path_buf(),
             shard: Shard::default(),
             already_complete: false,
+            notes: Vec::new(),
+            _lock: Some(lock.clone()),
         };
         let mut timings = Vec::new();
         let mut clock = SinkClock {
             timings: &mut timings,
         };
-        clearance_outputs(&dir, &pipeline, &stats, &mut clock)?;
+        files.extend(clearance_outputs(&dir, &pipeline, &stats, &mut clock)?);
     }
+    let record = StatsManifest {
+        pipeline: pipeline.name().to_string(),
+        pipeline_sha256: pipeline.hash(),
+        crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        inputs,
+        file_checksums: integrity::checksum_files(root, &files)?,
+        files,
+        manifest_sha256: String::new(),
+    };
+    let text = sealed_json(&record, "stats manifest")?;
+    write_atomic(
+        &root.join(MANIFEST_DIR).join(STATS_MANIFEST_FILE),
+        text.as_bytes(),
+    )?;
     let merged = write_merged_manifest(root, &pipeline)?;
+    drop(lock);
     let footer = format!(
         "wavestrike stats: {} drift rows from {} shard file(s) of `{}` ({} of {} shard manifests complete); wrote {SUMMARY_FILE}, {}/, the report and figures in {}",
         table.num_rows(),
@@ -505,7 +871,62 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
     Ok(RunReport {
         table: summary.table(),
         footer,
+        notes,
     })
+}
+
+/// Check every shard whose drift file is on disk against its manifest (all of the shard's own
+/// files, not the whole-run products `stats` rewrites) and return the drift files' records.
+/// Any mismatch stops `stats` with a message naming each file and its shard.
+fn verified_drift_inputs(
+    root: &Path,
+    pipeline: &Pipeline,
+) -> Result<Vec<FileChecksum>, OutputError> {
+    let hash = pipeline.hash();
+    // Every shard with a drift file or a manifest, by (count, index), with its drift file.
+    let mut shards: std::collections::BTreeMap<(u32, u32), Option<String>> = Default::default();
+    for f in parquet::partition_files(root, parquet::DRIFT_DATASET)? {
+        // A partition that names no shard is refused with a reason when the samples are read.
+        let Some(shard) = f.shard else { continue };
+        let rel = f.path.strip_prefix(root).unwrap_or(&f.path);
+        shards.insert((shard.count, shard.index), Some(rel.display().to_string()));
+    }
+    for p in shard_manifest_paths(root)? {
+        if let Some(shard) = shard_of_manifest(&p) {
+            shards.entry((shard.count, shard.index)).or_insert(None);
+        }
+    }
+    let mut inputs = Vec::new();
+    let mut problems = Vec::new();
+    for (&(count, index), drift) in &shards {
+        let shard = Shard { index, count };
+        match check_shard(root, &hash, shard, true) {
+            Ok(m) => match drift {
+                None => {}
+                Some(rel) => match m.file_checksums.iter().find(|c| &c.path == rel) {
+                    Some(c) => inputs.push(c.clone()),
+                    None => problems.push(format!(
+                        "shard {}: {rel} is not recorded in {}",
+                        shard_text(shard),
+                        shard_manifest_rel(shard)
+                    )),
+                },
+            },
+            Err(ps) => problems.extend(
+                ps.into_iter()
+                    .map(|p| format!("shard {}: {p}", shard_text(shard))),
+            ),
+        }
+    }
+    if problems.is_empty() {
+        Ok(inputs)
+    } else {
+        Err(OutputError::Damaged(format!(
+            "{} does not match its manifests, so its statistics would not be those of the run: {}; run each shard named again (`wavestrike run PIPELINE --shard-index K --shard-count N` redoes a damaged shard), then `wavestrike stats` again",
+            root.display(),
+            problems.join("; ")
+        )))
+    }
 }
 
 /// One case rebuilt from the drift samples.

@@ -1,0 +1,241 @@
+//! `wavestrike verify OUT`: check a whole output directory against its manifests, read-only.
+//!
+//! Every shard manifest must be intact (its seal) and of the directory's pipeline, every file it
+//! records must have the recorded size and SHA-256, every shard of the run must be there, the
+//! whole-run products must match `manifests/stats.json` (and that record the current drift
+//! files), `manifest.json` must list the shard manifests, and no file in a dataset directory may
+//! be unrecorded. A nightly job runs it after copying a dataset.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fs;
+use std::path::Path;
+
+use crate::config::Pipeline;
+use crate::integrity::{self, FileChecksum};
+use crate::output::{
+    self, shard_label, OutputError, ShardManifest, StatsManifest, MANIFEST_DIR, PIPELINE_FILE,
+    SHARD_ENTRIES, STATS_MANIFEST_FILE, WHOLE_RUN_ENTRIES,
+};
+use crate::pipeline::Shard;
+use crate::sinks::SinkError;
+
+/// One thing wrong, by the file it is about.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Finding {
+    /// The shard whose manifest records the file (`K of N`), if one does.
+    pub shard: Option<String>,
+    pub message: String,
+}
+
+impl std::fmt::Display for Finding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.shard {
+            Some(s) => write!(f, "shard {s}: {}", self.message),
+            None => write!(f, "{}", self.message),
+        }
+    }
+}
+
+/// What `verify` found.
+#[derive(Debug, Clone, Default)]
+pub struct VerifyReport {
+    pub findings: Vec<Finding>,
+    /// Files whose size and digest were compared (each counted once per record).
+    pub files_checked: usize,
+    pub bytes_checked: u64,
+    pub shards_complete: usize,
+    pub shard_count: u32,
+    /// Whether `manifests/stats.json` (the whole-run products of `wavestrike stats`) exists.
+    pub stats_recorded: bool,
+}
+
+impl VerifyReport {
+    pub fn ok(&self) -> bool {
+        self.findings.is_empty()
+    }
+}
+
+/// Check `root`. Err only when it is not an output directory at all (bad input); every problem
+/// inside one is a [`Finding`].
+pub fn verify_dir(root: &Path) -> Result<VerifyReport, OutputError> {
+    let toml_path = root.join(PIPELINE_FILE);
+    let text = match fs::read_to_string(&toml_path) {
+        Ok(t) => t,
+        Err(e) => {
+            return Err(OutputError::NotOutputDir(format!(
+                "{} is not a wavestrike output directory: {} cannot be read ({e})",
+                root.display(),
+                toml_path.display()
+            )))
+        }
+    };
+    let hash = integrity::sha256_hex(text.as_bytes());
+    let mut report = VerifyReport::default();
+    let finding = |shard: Option<Shard>, message: String| Finding {
+        shard: shard.map(|s| format!("{} of {}", s.index, s.count)),
+        message,
+    };
+    let mut recorded: BTreeSet<String> = BTreeSet::new();
+    // Drift records of the intact shard manifests, to check that stats.json is current.
+    let mut drift_records: BTreeMap<String, FileChecksum> = BTreeMap::new();
+    let mut complete: BTreeMap<u32, BTreeSet<u32>> = BTreeMap::new();
+    // Shards whose manifest cannot be read.
+    let mut unreadable: Vec<String> = Vec::new();
+
+    for path in output::shard_manifest_paths(root)? {
+        let Some(shard) = output::shard_of_manifest(&path) else {
+            report.findings.push(finding(
+                None,
+                format!("{} is not named by a shard label", path.display()),
+            ));
+            continue;
+        };
+        match read_shard_manifest(root, shard) {
+            Some(m) => {
+                recorded.extend(m.files.iter().cloned());
+                report.files_checked += m.file_checksums.len();
+                report.bytes_checked += m.file_checksums.iter().map(|c| c.size_bytes).sum::<u64>();
+            }
+            None => unreadable.push(shard_label(shard)),
+        }
+        match output::check_shard(root, &hash, shard, false) {
+            Ok(m) => {
+                complete.entry(shard.count).or_default().insert(shard.index);
+                for c in &m.file_checksums {
+                    if c.path.starts_with("drift/") {
+                        drift_records.insert(c.path.clone(), c.clone());
+                    }
+                }
+            }
+            Err(problems) => report
+                .findings
+                .extend(problems.into_iter().map(|p| finding(Some(shard), p))),
+        }
+    }
+
+    // Every shard of the run: the largest shard count any manifest names.
+    let count = complete.keys().max().copied().unwrap_or(1);
+    let done = complete.get(&count).cloned().unwrap_or_default();
+    report.shard_count = count;
+    report.shards_complete = done.len();
+    for index in (0..count).filter(|i| !done.contains(i)) {
+        let shard = Shard { index, count };
+        if !output::shard_manifest_path(root, shard).exists() {
+            report.findings.push(finding(
+                Some(shard),
+                format!(
+                    "{} is missing: the shard has not run or did not finish",
+                    output::shard_manifest_rel(shard)
+                ),
+            ));
+        }
+    }
+
+    // The whole-run products `wavestrike stats` wrote.
+    let stats_rel = format!("{MANIFEST_DIR}/{STATS_MANIFEST_FILE}");
+    if root.join(&stats_rel).exists() {
+        report.stats_recorded = true;
+        match output::read_sealed::<StatsManifest>(root, &stats_rel) {
+            Err(e) => report.findings.push(finding(None, e)),
+            Ok(m) => {
+                recorded.extend(m.files.iter().cloned());
+                report.files_checked += m.file_checksums.len();
+                report.bytes_checked += m.file_checksums.iter().map(|c| c.size_bytes).sum::<u64>();
+                if m.pipeline_sha256 != hash {
+                    report.findings.push(finding(
+                        None,
+                        format!(
+                            "{stats_rel} records another pipeline (sha256 {})",
+                            m.pipeline_sha256
+                        ),
+                    ));
+                }
+                for (r, damage) in integrity::check_files(root, &m.file_checksums) {
+                    report
+                        .findings
+                        .push(finding(None, format!("{} {damage} ({stats_rel})", r.path)));
+                }
+                let read: BTreeMap<String, FileChecksum> = m
+                    .inputs
+                    .iter()
+                    .map(|c| (c.path.clone(), c.clone()))
+                    .collect();
+                if read != drift_records {
+                    report.findings.push(finding(
+                        None,
+                        format!(
+                            "{stats_rel}: the statistics were computed from other drift files than the shard manifests record now (stale): run `wavestrike stats` again"
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+
+    // manifest.json: the merged view of the shard manifests.
+    match Pipeline::from_toml(&text, &toml_path.display().to_string()) {
+        Err(e) => report.findings.push(finding(
+            None,
+            format!("{PIPELINE_FILE} is not a valid pipeline: {e}"),
+        )),
+        Ok(p) => {
+            if let Some(why) = output::merged_manifest_problem(root, &p)? {
+                report.findings.push(finding(
+                    None,
+                    format!("{why} (a rerun of any shard, or `wavestrike stats`, rewrites it)"),
+                ));
+            }
+        }
+    }
+
+    // Files in the dataset directories that no manifest records (unknowable while a manifest
+    // cannot be read; that manifest is a finding already).
+    let entries = if unreadable.is_empty() {
+        WHOLE_RUN_ENTRIES.iter().chain(SHARD_ENTRIES).collect()
+    } else {
+        Vec::new()
+    };
+    for entry in entries {
+        for rel in files_under(root, entry)? {
+            if !recorded.contains(&rel) {
+                report.findings.push(finding(
+                    None,
+                    format!(
+                        "{rel} is not recorded by any manifest (left by another run, or copied in)"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(report)
+}
+
+fn read_shard_manifest(root: &Path, shard: Shard) -> Option<ShardManifest> {
+    output::read_sealed(root, &output::shard_manifest_rel(shard)).ok()
+}
+
+/// Regular files at or under `root/entry`, relative to `root` with `/` separators, skipping the
+/// hidden temporaries of killed writes (`.*.tmp`).
+fn files_under(root: &Path, entry: &str) -> Result<Vec<String>, OutputError> {
+    let mut out = Vec::new();
+    let mut stack = vec![entry.to_string()];
+    while let Some(rel) = stack.pop() {
+        let path = root.join(&rel);
+        let Ok(meta) = fs::symlink_metadata(&path) else {
+            continue;
+        };
+        if meta.is_dir() {
+            for e in fs::read_dir(&path).map_err(|e| SinkError::io(&path, e))? {
+                let e = e.map_err(|e| SinkError::io(&path, e))?;
+                let name = e.file_name().to_string_lossy().into_owned();
+                if !(name.starts_with('.') && name.ends_with(".tmp")) {
+                    stack.push(format!("{rel}/{name}"));
+                }
+            }
+        } else {
+            out.push(rel);
+        }
+    }
+    out.sort();
+    Ok(out)
+}

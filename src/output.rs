@@ -131,9 +131,10 @@ impl OutputDir {
     ) -> Result<OutputDir, OutputError> {
         let owned = refuse_foreign(root, force)?;
         let existing = root.join(PIPELINE_FILE);
+        // (A root that is not a directory fails clearly when it is created, below.)
         let other_pipeline = match fs::read_to_string(&existing) {
             Ok(text) => text != pipeline.source_toml,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
+            Err(_) if !root.is_dir() || !existing.exists() => false,
             Err(e) => {
                 return Err(OutputError::Read {
                     path: existing.clone(),

@@ -154,7 +154,8 @@ fn a_sink_failing_mid_way_leaves_no_partial_file_and_no_manifest() {
     let tmp = tempfile::tempdir().unwrap();
     let smoke = common::root().join("pipelines/smoke.toml");
     let out = tmp.path().join("out");
-    // Something occupies summary.json's name: the summary sink fails after the run.
+    // Something occupies summary.json's name: the summary sink fails after the run. (The
+    // directory is not wavestrike's, so the run needs --force to write into it at all.)
     std::fs::create_dir_all(out.join("summary.json")).unwrap();
     std::fs::write(out.join("summary.json/keep"), b"keep").unwrap();
     let stderr = run_expecting_runtime_failure(&[
@@ -163,6 +164,7 @@ fn a_sink_failing_mid_way_leaves_no_partial_file_and_no_manifest() {
         "--out",
         out.to_str().unwrap(),
         "--quiet",
+        "--force",
     ]);
     assert!(stderr.contains("summary.json"), "{stderr}");
     assert!(

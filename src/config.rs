@@ -722,9 +722,7 @@ impl Pipeline {
 
     /// Hex SHA-256 of the pipeline text: identifies a run's configuration.
     pub fn hash(&self) -> String {
-        use sha2::{Digest, Sha256};
-        let digest = Sha256::digest(self.source_toml.as_bytes());
-        digest.iter().map(|b| format!("{b:02x}")).collect()
+        crate::integrity::sha256_hex(self.source_toml.as_bytes())
     }
 
     pub fn name(&self) -> &str {

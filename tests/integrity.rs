@@ -23,14 +23,10 @@ fn smoke_text() -> String {
 /// The binary with no scheduler variables (they would select a shard), in `cwd`.
 fn bin_in(cwd: &Path) -> Command {
     let mut c = common::bin();
-    for v in [
-        "SLURM_ARRAY_TASK_ID",
-        "SLURM_ARRAY_TASK_COUNT",
-        "JOB_COMPLETION_INDEX",
-        "AWS_BATCH_JOB_ARRAY_INDEX",
-        "BATCH_TASK_INDEX",
-        "BATCH_TASK_COUNT",
-    ] {
+    for v in wavestrike::cli::SHARD_INDEX_ENV
+        .iter()
+        .chain(wavestrike::cli::SHARD_COUNT_ENV)
+    {
         c.env_remove(v);
     }
     c.current_dir(cwd);
@@ -43,6 +39,11 @@ fn run(args: &[&str]) -> Output {
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Assert that a command succeeded; `what` says which, for the message.
+fn assert_ok(o: &Output, what: &str) {
+    assert!(o.status.success(), "{what}: {}", stderr(o));
 }
 
 fn s(p: &Path) -> &str {
@@ -387,22 +388,18 @@ fn a_damaged_file_of_any_dataset_is_found_and_a_resume_restores_the_uninterrupte
                     "{when}"
                 );
             }
-            let o = run(&["stats", s(&out)]);
-            assert!(
-                o.status.success(),
-                "{when}: stats after the rerun: {}",
-                stderr(&o)
+            assert_ok(
+                &run(&["stats", s(&out)]),
+                &format!("{when}: stats after the rerun"),
             );
             assert_eq!(
                 data_files(&out),
                 expected,
                 "{when}: stats changed the outputs"
             );
-            let o = run(&["verify", s(&out)]);
-            assert!(
-                o.status.success(),
-                "{when}: verify after the rerun: {}",
-                stderr(&o)
+            assert_ok(
+                &run(&["verify", s(&out)]),
+                &format!("{when}: verify after the rerun"),
             );
         }
     }

@@ -13,7 +13,15 @@ pub const PRESETS: &[(&str, &str)] = &[
         "mk84-sri-1-12",
         include_str!("../data/bodies/mk84-sri-1-12.toml"),
     ),
+    ("mk82", include_str!("../data/bodies/mk82.toml")),
+    ("mk83", include_str!("../data/bodies/mk83.toml")),
+    ("blu109", include_str!("../data/bodies/blu109.toml")),
 ];
+
+/// Ratio of the displaced volume to the circumscribing cylinder π d² L / 4 of the Mk-84 preset
+/// (0.35 m³ in a 3.28 m × 0.458 m cylinder): the rule by which the other presets' volumes are
+/// estimated (docs/bodies.md).
+pub const MK84_VOLUME_FILL_RATIO: f64 = 0.647_699_2;
 
 /// Body parameters as written in a preset file or an inline `[body]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -121,7 +129,37 @@ mod tests {
 
     #[test]
     fn unknown_preset_names_the_known_ones() {
-        let e = BodySpec::preset("mk82").unwrap_err().to_string();
-        assert!(e.contains("mk84") && e.contains("mk82"), "{e}");
+        let e = BodySpec::preset("mk85").unwrap_err().to_string();
+        assert!(e.contains("mk85"), "{e}");
+        for known in ["mk82", "mk83", "mk84", "blu109", "mk84-sri-1-12"] {
+            assert!(e.contains(known), "{e}");
+        }
+    }
+
+    #[test]
+    fn fill_ratio_is_the_mk84_presets() {
+        let b = BodySpec::preset("mk84").unwrap();
+        let cylinder = std::f64::consts::PI * b.diameter_m.powi(2) * b.length_m / 4.0;
+        assert!((b.volume_m3 / cylinder - MK84_VOLUME_FILL_RATIO).abs() < 1e-6);
+    }
+
+    /// Each library body: its name matches its key, and its volume follows the stated rule
+    /// Π = 0.6477 π d² L / 4 (to the 4 digits written), worked by hand: Mk 82 0.08417,
+    /// Mk 83 0.1945, BLU-109 0.1671 m³.
+    #[test]
+    fn library_volumes_follow_the_stated_rule() {
+        for (name, volume) in [("mk82", 0.08417), ("mk83", 0.1945), ("blu109", 0.1671)] {
+            let b = BodySpec::preset(name).unwrap();
+            assert_eq!(b.name, name);
+            assert_eq!(b.volume_m3, volume);
+            let rule =
+                MK84_VOLUME_FILL_RATIO * std::f64::consts::PI * b.diameter_m.powi(2) * b.length_m
+                    / 4.0;
+            assert!((b.volume_m3 / rule - 1.0).abs() < 5e-4, "{name}: {rule}");
+            assert!(b.axial_inertia_kgm2.is_none() && b.transverse_inertia_kgm2.is_none());
+        }
+        for (name, _) in PRESETS {
+            assert_eq!(BodySpec::preset(name).unwrap().name, *name);
+        }
     }
 }

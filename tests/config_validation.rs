@@ -300,8 +300,8 @@ fn rows() -> Vec<Row> {
         row(
             "body-preset",
             "body.preset",
-            vec![set("body", "preset", "\"mk82\"")],
-            "\"mk82\"",
+            vec![set("body", "preset", "\"mk85\"")],
+            "\"mk85\"",
             "known presets: mk84",
         ),
         row(

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::body::BodySpec;
 use crate::integrate::{IntegratorSettings, StopSettings};
 use crate::model::ModelSwitches;
+use crate::sea_state::{WindSeaState, WindSlopeRelation};
 use crate::stats::StatsOptions;
 use crate::sweep::{self, SweepConfig};
 
@@ -40,13 +41,17 @@ fn d_chunk() -> u64 {
     4 * 1024 * 1024
 }
 
-/// `[body]`: a preset from `data/bodies/` with optional overrides of any field.
+/// `[body]`: a preset from `data/bodies/` with optional overrides of any field; or, written as
+/// `body = "mk82"`, a preset by name alone.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct BodyConfig {
     /// Preset name (default `mk84`).
     #[serde(default)]
     pub preset: Option<String>,
+    /// Written as `body = "NAME"` (errors then name the key `body`, not `body.preset`).
+    #[serde(skip)]
+    pub by_name: bool,
     pub mass_kg: Option<f64>,
     pub length_m: Option<f64>,
     pub diameter_m: Option<f64>,
@@ -72,6 +77,9 @@ pub struct EnsembleConfig {
     /// Monte Carlo only: draw each member's azimuth uniformly on [0, 360) deg.
     #[serde(default)]
     pub random_azimuth: bool,
+    /// How a case's `wind_speed_mps` becomes σ (see [`crate::sea_state`]).
+    #[serde(default)]
+    pub wind_slope_relation: WindSlopeRelation,
 }
 
 impl Default for EnsembleConfig {
@@ -89,8 +97,12 @@ pub struct CaseConfig {
     pub impact_speed_mps: f64,
     /// n of the slope PDF (eq 4).
     pub peakedness_n: f64,
-    /// σ, the slope scale (tan μ = σ s).
-    pub slope_sigma: f64,
+    /// σ, the slope scale (tan μ = σ s); give exactly one of it and `wind_speed_mps`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slope_sigma: Option<f64>,
+    /// Wind speed at 12.5 m (m/s), from which σ follows by Cox & Munk's law.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wind_speed_mps: Option<f64>,
     /// Override of `ensemble.intervals`.
     #[serde(default)]
     pub intervals: Option<u32>,
@@ -172,6 +184,28 @@ fn d_zstd_level() -> i32 {
     DEFAULT_MCAP_ZSTD_LEVEL
 }
 
+/// `body = "NAME"` or a `[body]` table.
+fn de_body<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BodyConfig, D::Error> {
+    struct V;
+    impl<'de> serde::de::Visitor<'de> for V {
+        type Value = BodyConfig;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a body preset name (e.g. \"mk82\") or a [body] table")
+        }
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<BodyConfig, E> {
+            Ok(BodyConfig {
+                preset: Some(v.to_string()),
+                by_name: true,
+                ..BodyConfig::default()
+            })
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<BodyConfig, A::Error> {
+            BodyConfig::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+        }
+    }
+    d.deserialize_any(V)
+}
+
 fn de_member_selection<'de, D: serde::Deserializer<'de>>(
     d: D,
 ) -> Result<MemberSelection, D::Error> {
@@ -237,7 +271,7 @@ pub struct PipelineFile {
     /// `[sweep] depths_m` instead; after validation this holds the depths of the run.
     #[serde(default)]
     pub depths_m: Vec<f64>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de_body")]
     pub body: BodyConfig,
     #[serde(default)]
     pub model: ModelSwitches,
@@ -279,6 +313,9 @@ pub struct Case {
     pub impact_speed_mps: f64,
     pub peakedness_n: f64,
     pub slope_sigma: f64,
+    /// Set when σ was resolved from `wind_speed_mps` (recorded next to σ in every output).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sea_state: Option<WindSeaState>,
     pub sampling: Sampling,
     pub azimuth_rad: f64,
     pub random_azimuth: bool,
@@ -600,7 +637,8 @@ impl Pipeline {
                 cc.peakedness_n > 1.0,
                 "a finite number > 1",
             )?;
-            c.positive(&k("slope_sigma"), cc.slope_sigma)?;
+            let (slope_sigma, sea_state) =
+                resolve_slope_sigma(&cc, file.ensemble.wind_slope_relation, &k, &c)?;
             let sampling = match cc.monte_carlo_members {
                 Some(n) => {
                     c.count(
@@ -638,7 +676,8 @@ impl Pipeline {
                 name: cc.name.clone(),
                 impact_speed_mps: cc.impact_speed_mps,
                 peakedness_n: cc.peakedness_n,
-                slope_sigma: cc.slope_sigma,
+                slope_sigma,
+                sea_state,
                 sampling,
                 azimuth_rad: file.ensemble.azimuth_deg.to_radians(),
                 random_azimuth: file.ensemble.random_azimuth,
@@ -816,10 +855,57 @@ fn walk_value(v: &toml::de::DeValue, at: &std::ops::Range<usize>, path: &mut Str
     }
 }
 
+/// σ of a case: `slope_sigma` as given, or resolved from `wind_speed_mps` (exactly one of them).
+fn resolve_slope_sigma(
+    cc: &CaseConfig,
+    relation: WindSlopeRelation,
+    key: &dyn Fn(&str) -> String,
+    c: &Checker,
+) -> Result<(f64, Option<WindSeaState>), ConfigError> {
+    match (cc.slope_sigma, cc.wind_speed_mps) {
+        (Some(sigma), None) => {
+            c.positive(&key("slope_sigma"), sigma)?;
+            Ok((sigma, None))
+        }
+        (None, Some(wind)) => {
+            c.range(
+                &key("wind_speed_mps"),
+                wind,
+                (crate::sea_state::WIND_SPEED_MIN_MPS..=crate::sea_state::WIND_SPEED_MAX_MPS)
+                    .contains(&wind),
+                &format!(
+                    "{} to {} m/s (Cox & Munk's clean-surface data, wind at 12.5 m; docs/sea-state.md)",
+                    crate::sea_state::WIND_SPEED_MIN_MPS,
+                    crate::sea_state::WIND_SPEED_MAX_MPS
+                ),
+            )?;
+            let state = WindSeaState::resolve(wind, relation, cc.peakedness_n).map_err(|e| {
+                c.invalid(
+                    "ensemble.wind_slope_relation",
+                    format!("{:?}", relation.as_str()),
+                    format!("{e} (at {})", key("peakedness_n")),
+                )
+            })?;
+            Ok((state.slope_sigma, Some(state)))
+        }
+        (Some(_), Some(_)) => Err(c.invalid(
+            &key("wind_speed_mps"),
+            "given with slope_sigma",
+            "allowed exactly one of slope_sigma and wind_speed_mps (σ follows from the wind)",
+        )),
+        (None, None) => Err(c.invalid(
+            &key("slope_sigma"),
+            "(not given)",
+            "missing field: give exactly one of slope_sigma and wind_speed_mps",
+        )),
+    }
+}
+
 fn resolve_body(b: &BodyConfig, c: &Checker) -> Result<BodySpec, ConfigError> {
     let preset = b.preset.as_deref().unwrap_or("mk84");
+    let key = if b.by_name { "body" } else { "body.preset" };
     let mut spec = BodySpec::preset(preset)
-        .map_err(|e| c.invalid("body.preset", format!("{preset:?}"), e.to_string()))?;
+        .map_err(|e| c.invalid(key, format!("{preset:?}"), e.to_string()))?;
     let set = |dst: &mut f64, v: Option<f64>| {
         if let Some(v) = v {
             *dst = v;

@@ -15,6 +15,7 @@ pub mod model;
 pub mod output;
 pub mod pipeline;
 pub mod report;
+pub mod sea_state;
 pub mod sinks;
 pub mod slicing;
 pub mod slope;

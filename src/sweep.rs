@@ -12,8 +12,8 @@
 //! intervals = 20
 //! ```
 //!
-//! * **Grids.** Any of `impact_speed_mps`, `slope_sigma`, `peakedness_n`, `intervals`, `s_max`,
-//!   `monte_carlo_members` may be a grid: a list of values (kept in the given order, distinct) or
+//! * **Grids.** Any of `impact_speed_mps`, `slope_sigma`, `wind_speed_mps`, `peakedness_n`,
+//!   `intervals`, `s_max`, `monte_carlo_members` may be a grid: a list of values (kept in the given order, distinct) or
 //!   a range `{ start, stop, count }` (count evenly spaced values, both ends included) or
 //!   `{ start, stop, step }` (start, start + step, … up to stop, included when it lies on the
 //!   grid within 1e-9 of a step). Range values are rounded to 12 significant digits so that
@@ -22,12 +22,13 @@
 //!   `depths_m`, which must be strictly increasing.
 //! * **Template.** `[sweep.base]` holds the non-swept fields of every case (same keys as a
 //!   `[[cases]]` entry, without `name`); a field may not be both in the base and a grid. A sweep
-//!   pipeline has no `[[cases]]`.
+//!   pipeline has no `[[cases]]`. Exactly one of `slope_sigma` and `wind_speed_mps` (σ from the
+//!   wind, [`crate::sea_state`]) is given, in the base or as a grid.
 //! * **Order.** Cases are expanded with `impact_speed_mps` outermost, then `slope_sigma`,
-//!   `peakedness_n`, `intervals`, `s_max`, `monte_carlo_members` (innermost); within a grid, in
+//!   `wind_speed_mps`, `peakedness_n`, `intervals`, `s_max`, `monte_carlo_members` (innermost); within a grid, in
 //!   the grid's order.
 //! * **Names.** A case is named by its swept coordinates in that order, tag then value, joined by
-//!   `-`: `v300-s0.2-n2` (tags `v`, `s`, `n`, `i`, `smax`, `mc`); integral values print without a
+//!   `-`: `v300-s0.2-n2` (tags `v`, `s`, `w`, `n`, `i`, `smax`, `mc`); integral values print without a
 //!   decimal point.
 //! * **Coordinates.** Every expanded case carries `grid` = the (field, value) pairs of the swept
 //!   fields, in the same order; summary.json and the clearance dataset carry them.
@@ -47,9 +48,10 @@ pub const MAX_SWEEP_CASES: usize = 10_000;
 pub const MAX_GRID_VALUES: usize = MAX_DEPTHS;
 
 /// The sweepable case fields in expansion order (outermost first), with their name tags.
-pub const SWEEP_FIELDS: [(&str, &str); 6] = [
+pub const SWEEP_FIELDS: [(&str, &str); 7] = [
     ("impact_speed_mps", "v"),
     ("slope_sigma", "s"),
+    ("wind_speed_mps", "w"),
     ("peakedness_n", "n"),
     ("intervals", "i"),
     ("s_max", "smax"),
@@ -111,6 +113,7 @@ impl<'de> Deserialize<'de> for Grid {
 pub struct SweepBase {
     pub impact_speed_mps: Option<f64>,
     pub slope_sigma: Option<f64>,
+    pub wind_speed_mps: Option<f64>,
     pub peakedness_n: Option<f64>,
     pub intervals: Option<u32>,
     pub s_max: Option<f64>,
@@ -126,6 +129,7 @@ pub struct SweepConfig {
     pub base: SweepBase,
     pub impact_speed_mps: Option<Grid>,
     pub slope_sigma: Option<Grid>,
+    pub wind_speed_mps: Option<Grid>,
     pub peakedness_n: Option<Grid>,
     pub intervals: Option<Grid>,
     pub s_max: Option<Grid>,
@@ -142,6 +146,7 @@ impl SweepConfig {
         match field {
             "impact_speed_mps" => self.impact_speed_mps.as_ref(),
             "slope_sigma" => self.slope_sigma.as_ref(),
+            "wind_speed_mps" => self.wind_speed_mps.as_ref(),
             "peakedness_n" => self.peakedness_n.as_ref(),
             "intervals" => self.intervals.as_ref(),
             "s_max" => self.s_max.as_ref(),
@@ -326,7 +331,9 @@ fn check_case_value(field: &str, key: String, v: f64, file: &str) -> Result<(), 
         "peakedness_n" if v.is_nan() || v <= 1.0 => {
             Err(err_range(file, key, v, "a finite number > 1"))
         }
-        "impact_speed_mps" | "slope_sigma" | "s_max" if v.is_nan() || v <= 0.0 => {
+        "impact_speed_mps" | "slope_sigma" | "wind_speed_mps" | "s_max"
+            if v.is_nan() || v <= 0.0 =>
+        {
             Err(err_range(file, key, v, "a finite number > 0"))
         }
         "intervals" => integer(MAX_MEMBERS_PER_CASE - 1),
@@ -383,6 +390,7 @@ pub fn expand(sweep: &SweepConfig, file: &str) -> Result<Vec<ExpandedCase>, Conf
     let base_has = |field: &str| match field {
         "impact_speed_mps" => base.impact_speed_mps.is_some(),
         "slope_sigma" => base.slope_sigma.is_some(),
+        "wind_speed_mps" => base.wind_speed_mps.is_some(),
         "peakedness_n" => base.peakedness_n.is_some(),
         "intervals" => base.intervals.is_some(),
         "s_max" => base.s_max.is_some(),
@@ -425,10 +433,28 @@ pub fn expand(sweep: &SweepConfig, file: &str) -> Result<Vec<ExpandedCase>, Conf
         return Err(err_invalid(
             file,
             "sweep",
-            "no grid: sweep at least one of impact_speed_mps, slope_sigma, peakedness_n, intervals, s_max, monte_carlo_members",
+            "no grid: sweep at least one of impact_speed_mps, slope_sigma, wind_speed_mps, peakedness_n, intervals, s_max, monte_carlo_members",
         ));
     }
-    for field in ["impact_speed_mps", "slope_sigma", "peakedness_n"] {
+    let given = |field: &str| sweep.is_swept(field) || base_has(field);
+    match (given("slope_sigma"), given("wind_speed_mps")) {
+        (true, true) => {
+            return Err(err_invalid(
+                file,
+                sweep.key_of("wind_speed_mps"),
+                "allowed exactly one of slope_sigma and wind_speed_mps (σ follows from the wind)",
+            ))
+        }
+        (false, false) => {
+            return Err(err_invalid(
+                file,
+                "sweep.base.slope_sigma",
+                "missing: give `slope_sigma` or `wind_speed_mps` in [sweep.base] or as a grid",
+            ))
+        }
+        _ => {}
+    }
+    for field in ["impact_speed_mps", "peakedness_n"] {
         if !sweep.is_swept(field) && !base_has(field) {
             return Err(err_invalid(
                 file,
@@ -477,7 +503,8 @@ pub fn expand(sweep: &SweepConfig, file: &str) -> Result<Vec<ExpandedCase>, Conf
             name: String::new(),
             impact_speed_mps: base.impact_speed_mps.unwrap_or(f64::NAN),
             peakedness_n: base.peakedness_n.unwrap_or(f64::NAN),
-            slope_sigma: base.slope_sigma.unwrap_or(f64::NAN),
+            slope_sigma: base.slope_sigma,
+            wind_speed_mps: base.wind_speed_mps,
             intervals: base.intervals,
             s_max: base.s_max,
             monte_carlo_members: base.monte_carlo_members,
@@ -489,7 +516,8 @@ pub fn expand(sweep: &SweepConfig, file: &str) -> Result<Vec<ExpandedCase>, Conf
             let v = values[idx[a]];
             match *field {
                 "impact_speed_mps" => config.impact_speed_mps = v,
-                "slope_sigma" => config.slope_sigma = v,
+                "slope_sigma" => config.slope_sigma = Some(v),
+                "wind_speed_mps" => config.wind_speed_mps = Some(v),
                 "peakedness_n" => config.peakedness_n = v,
                 "intervals" => config.intervals = Some(v as u32),
                 "s_max" => config.s_max = Some(v),

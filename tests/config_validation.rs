@@ -208,9 +208,9 @@ fn rows() -> Vec<Row> {
         ),
         row(
             "missing-key",
-            "cases[0].slope_sigma",
-            vec![Edit::Del("cases[0]", "slope_sigma")],
-            "slope_sigma",
+            "cases[0].impact_speed_mps",
+            vec![Edit::Del("cases[0]", "impact_speed_mps")],
+            "impact_speed_mps",
             "missing field",
         ),
         row(
@@ -894,6 +894,65 @@ fn rows() -> Vec<Row> {
             vec![set("outputs", "parquet", "1")],
             "1",
             "expected a boolean",
+        ),
+        row(
+            "case-sigma-missing",
+            "cases[0].slope_sigma",
+            vec![Edit::Del("cases[0]", "slope_sigma")],
+            "(not given)",
+            "missing field: give exactly one of slope_sigma and wind_speed_mps",
+        ),
+        row(
+            "case-wind-and-sigma",
+            "cases[0].wind_speed_mps",
+            vec![set("cases[0]", "wind_speed_mps", "10.0")],
+            "given with slope_sigma",
+            "exactly one of slope_sigma and wind_speed_mps",
+        ),
+        row(
+            "case-wind-negative",
+            "cases[0].wind_speed_mps",
+            vec![
+                Edit::Del("cases[0]", "slope_sigma"),
+                set("cases[0]", "wind_speed_mps", "-3.0"),
+            ],
+            "-3",
+            "1 to 14 m/s",
+        ),
+        row(
+            "case-wind-high",
+            "cases[0].wind_speed_mps",
+            vec![
+                Edit::Del("cases[0]", "slope_sigma"),
+                set("cases[0]", "wind_speed_mps", "20.0"),
+            ],
+            "20",
+            "1 to 14 m/s",
+        ),
+        row(
+            "wind-relation-n",
+            "ensemble.wind_slope_relation",
+            vec![
+                Edit::Del("cases[0]", "slope_sigma"),
+                set("cases[0]", "wind_speed_mps", "10.0"),
+                set("ensemble", "wind_slope_relation", "\"liu-variance\""),
+            ],
+            "\"liu-variance\"",
+            "needs peakedness n > 2",
+        ),
+        row(
+            "wind-relation-name",
+            "ensemble.wind_slope_relation",
+            vec![set("ensemble", "wind_slope_relation", "\"variance\"")],
+            "variance",
+            "expected `rms-component` or `liu-variance`",
+        ),
+        row(
+            "body-name",
+            "body",
+            vec![set("", "body", "\"mk85\"")],
+            "\"mk85\"",
+            "known presets: mk84",
         ),
     ]
 }

@@ -406,6 +406,7 @@ fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -
         );
     }
     s.push('\n');
+    render_sea_states(&mut s, summary);
 
     // Tables 1-3.
     let comps = comparisons(summary);
@@ -700,6 +701,36 @@ fn render_plain_statement(
         s,
         "Exact agreement with the paper's numbers is not achievable from public information: the paper does not give the torque direction, reference area and length, Reynolds length scale, the meaning and unit of Ω, or the water-entry mechanism (model.md §4, A3-A6 and A18), and no default has been tuned to the tables. Compare shapes and orders of magnitude; the cells and findings above say which of them this run reproduces.\n"
     );
+}
+
+/// The cases whose σ follows from the wind (only when there are any): wind, relation, mss, σ.
+fn render_sea_states(s: &mut String, summary: &Summary) {
+    let winds: Vec<_> = summary
+        .cases
+        .iter()
+        .filter_map(|c| c.sea_state.map(|w| (c, w)))
+        .collect();
+    if winds.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "σ from the wind (Cox & Munk 1954 clean surface, mss = 0.003 + 5.12e-3 U at 12.5 m; docs/sea-state.md):\n"
+    );
+    let _ = writeln!(s, "| case | U (m/s) | relation | mss | σ |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for (c, w) in winds {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.5} | {:.5} |",
+            c.name,
+            fmt_num(w.wind_speed_mps),
+            w.wind_slope_relation.as_str(),
+            w.mean_square_slope,
+            w.slope_sigma
+        );
+    }
+    s.push('\n');
 }
 
 fn render_case_stats(s: &mut String, c: &CaseSummary, clearance_m: f64) {

@@ -17,6 +17,7 @@ fn case(name: &str, v: f64, n: f64, sigma: f64, rows: &[Row]) -> CaseSummary {
         impact_speed_mps: v,
         peakedness_n: n,
         slope_sigma: sigma,
+        sea_state: None,
         sampling: "quadrature".into(),
         members: 101,
         failed_members: 0,

@@ -84,6 +84,8 @@ pub struct ClearanceRow {
     pub grid: Vec<(String, f64)>,
     pub impact_speed_mps: f64,
     pub slope_sigma: f64,
+    /// Wind speed at 12.5 m when σ was resolved from it (`wind_speed_mps`), else None.
+    pub wind_speed_mps: Option<f64>,
     pub peakedness_n: f64,
     /// `quadrature` or `monte-carlo`.
     pub sampling: &'static str,
@@ -126,6 +128,7 @@ pub fn build_rows(pipeline: &Pipeline, statistics: &[&[DriftStatistics]]) -> Vec
                 grid: case.grid.clone(),
                 impact_speed_mps: case.impact_speed_mps,
                 slope_sigma: case.slope_sigma,
+                wind_speed_mps: case.sea_state.map(|w| w.wind_speed_mps),
                 peakedness_n: case.peakedness_n,
                 sampling,
                 intervals,
@@ -155,6 +158,7 @@ fn schema() -> Schema {
         Field::new("case_index", DataType::Int32, false),
         Field::new("impact_speed_mps", DataType::Float64, false),
         Field::new("slope_sigma", DataType::Float64, false),
+        Field::new("wind_speed_mps", DataType::Float64, true),
         Field::new("peakedness_n", DataType::Float64, false),
         Field::new("sampling", dict(), false),
         Field::new("intervals", DataType::Int32, true),
@@ -220,6 +224,7 @@ fn batch(rows: &[ClearanceRow]) -> Result<RecordBatch, SinkError> {
         i32s(|r| r.case_index),
         f64s(|r| r.impact_speed_mps),
         f64s(|r| r.slope_sigma),
+        opt_f64s(|r| r.wind_speed_mps),
         f64s(|r| r.peakedness_n),
         dict_column(rows.iter().map(|r| r.sampling))?,
         opt_i32s(|r| r.intervals),
@@ -266,6 +271,10 @@ fn metadata(pipeline: &Pipeline) -> Result<Vec<KeyValue>, SinkError> {
         (META_GRID_FIELDS, to_json(&grid_fields)?),
     ]
     .into_iter()
+    .chain(
+        crate::sea_state::sea_states_json(&pipeline.cases)
+            .map(|v| (crate::sea_state::META_SEA_STATES, v)),
+    )
     .map(|(k, v)| KeyValue::new(k.to_string(), v))
     .collect())
 }

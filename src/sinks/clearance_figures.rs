@@ -94,7 +94,10 @@ fn groups(rows: &[ClearanceRow], depths: usize) -> Vec<Group> {
         let mut k: Vec<(String, f64)> = r
             .grid
             .iter()
-            .filter(|(f, _)| f != "impact_speed_mps" && f != "slope_sigma")
+            // σ is the map's axis also when it follows from a swept wind speed.
+            .filter(|(f, _)| {
+                !["impact_speed_mps", "slope_sigma", "wind_speed_mps"].contains(&f.as_str())
+            })
             .cloned()
             .collect();
         if !r.grid.iter().any(|(f, _)| f == "peakedness_n") {

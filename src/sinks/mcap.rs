@@ -703,6 +703,9 @@ fn metadata_records(input: &CaseInput, tracks: &[Track]) -> Vec<Metadata> {
     case.insert("impact_speed_mps".into(), json_string(&c.impact_speed_mps));
     case.insert("peakedness_n".into(), json_string(&c.peakedness_n));
     case.insert("slope_sigma".into(), json_string(&c.slope_sigma));
+    if let Some(w) = &c.sea_state {
+        case.insert("sea_state".into(), json_string(w));
+    }
     case.insert("sampling".into(), json_string(&c.sampling));
     case.insert(
         "azimuth_deg".into(),

@@ -571,6 +571,8 @@ fn key_values(
 ) -> Result<Vec<KeyValue>, SinkError> {
     let model = to_json(&pipeline.file.model)?;
     let depths = to_json(&pipeline.file.depths_m)?;
+    let sea_states = crate::sea_state::sea_states_json(&pipeline.cases)
+        .map(|v| (crate::sea_state::META_SEA_STATES, v));
     Ok([
         (META_DATASET, dataset.to_string()),
         (META_PARTITION, partition.to_string()),
@@ -583,6 +585,7 @@ fn key_values(
         (META_CRATE_VERSION, env!("CARGO_PKG_VERSION").to_string()),
     ]
     .into_iter()
+    .chain(sea_states)
     .map(|(k, v)| KeyValue::new(k.to_string(), v))
     .collect())
 }

@@ -43,6 +43,9 @@ pub struct CaseSummary {
     pub impact_speed_mps: f64,
     pub peakedness_n: f64,
     pub slope_sigma: f64,
+    /// Set when σ was resolved from the wind: the wind speed, the relation and Cox & Munk's mss.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sea_state: Option<crate::sea_state::WindSeaState>,
     /// Sweep coordinates (field → value, in expansion order); absent for `[[cases]]` entries.
     #[serde(
         default,
@@ -100,6 +103,7 @@ impl Summary {
                         impact_speed_mps: case.impact_speed_mps,
                         peakedness_n: case.peakedness_n,
                         slope_sigma: case.slope_sigma,
+                        sea_state: case.sea_state,
                         grid: case.grid.clone(),
                         sampling: match case.sampling {
                             Sampling::Quadrature { .. } => "quadrature".into(),

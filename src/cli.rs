@@ -38,6 +38,9 @@ pub enum Command {
     Validate(ValidateArgs),
     /// Fit the model's unpublished knobs to a reference table of drift quantiles.
     Calibrate(crate::calibrate_cli::CalibrateArgs),
+    /// P(r <= R) at a depth and the deepest depth cleared, for a body, impact speed and wind,
+    /// with the embedded default pipeline's model (in memory; writes only with --out).
+    Clearance(ClearanceArgs),
 }
 
 /// A float flag: NaN and infinity are rejected like any non-number.
@@ -136,6 +139,50 @@ pub struct TrajectoryArgs {
     /// Pipeline TOML whose body, model, integrator and stopping settings to use.
     #[arg(long)]
     pub config: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct ClearanceArgs {
+    /// Body of the library (data/bodies/): mk82, mk83, mk84, blu109, mk84-sri-1-12.
+    #[arg(long)]
+    pub body: String,
+    /// Impact speed V (m/s).
+    #[arg(long, value_parser = finite_f64)]
+    pub impact_speed: f64,
+    /// Wind speed at 12.5 m (m/s), 1 to 14 (Cox & Munk); σ follows from it.
+    #[arg(long, value_parser = finite_f64, allow_negative_numbers = true)]
+    pub wind: f64,
+    /// Depth H (m) of the question; at most the embedded pipeline's deepest depth.
+    #[arg(long, value_parser = finite_f64, allow_negative_numbers = true)]
+    pub depth: f64,
+    /// Clearance radius R (m) (default: the embedded pipeline's, 2.1 m).
+    #[arg(long, value_parser = finite_f64, allow_negative_numbers = true)]
+    pub radius: Option<f64>,
+    /// Probability P(r <= R) a depth must reach to count as cleared.
+    #[arg(long, value_parser = finite_f64, default_value_t = crate::clearance_cli::DEFAULT_CONFIDENCE)]
+    pub confidence: f64,
+    /// Peakedness n of the slope PDF (default: the embedded pipeline's first case's).
+    #[arg(long, value_parser = finite_f64)]
+    pub peakedness: Option<f64>,
+    /// Spacing (m) of the depth grid the clearable depth is interpolated on.
+    #[arg(long, value_parser = finite_f64, default_value_t = crate::clearance_cli::DEFAULT_DEPTH_STEP_M)]
+    pub depth_step: f64,
+    /// A seeded Monte Carlo ensemble of N members (with a bootstrap interval of P) instead of
+    /// the quadrature.
+    #[arg(long, value_name = "N")]
+    pub monte_carlo: Option<u32>,
+    /// Print the answer as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write every output of the run (as `wavestrike run`) into this directory.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite an --out directory that holds a different pipeline's results.
+    #[arg(long)]
+    pub force: bool,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_parser = thread_count)]
+    pub threads: Option<usize>,
 }
 
 #[derive(Args, Debug)]

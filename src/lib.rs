@@ -7,6 +7,7 @@
 pub mod body;
 pub mod calibrate;
 pub mod calibrate_cli;
+pub mod clearance_cli;
 pub mod cli;
 pub mod config;
 pub mod fixtures;

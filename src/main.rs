@@ -9,13 +9,14 @@ use anyhow::Context;
 use clap::Parser;
 
 use wavestrike::cli::{
-    resolve_shard, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs, EXIT_BAD_INPUT,
-    EXIT_RUNTIME,
+    resolve_shard, ClearanceArgs, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs,
+    EXIT_BAD_INPUT, EXIT_RUNTIME,
 };
 use wavestrike::config::{ConfigError, Pipeline};
 use wavestrike::integrate::Method;
+use wavestrike::pipeline::Shard;
 use wavestrike::pipeline::{self, RunOptions};
-use wavestrike::{output, trajectory_cli};
+use wavestrike::{clearance_cli, output, trajectory_cli};
 
 /// An error that is the user's input, not a runtime failure.
 #[derive(Debug, thiserror::Error)]
@@ -39,11 +40,7 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(pipeline.name()));
-    let guard =
-        output::OutputDir::prepare(&out, &pipeline, shard, args.force).map_err(|e| match e {
-            output::OutputError::Conflict(msg) => anyhow::Error::from(BadInput(msg)),
-            other => anyhow::Error::from(other),
-        })?;
+    let guard = prepare_out(&out, &pipeline, shard, args.force)?;
     if guard.already_complete {
         if !args.quiet {
             eprintln!(
@@ -75,6 +72,59 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         eprintln!("{}", report.footer);
     }
     Ok(())
+}
+
+/// Claim an output directory; another pipeline's results there are bad input (exit 2).
+fn prepare_out(
+    out: &std::path::Path,
+    pipeline: &Pipeline,
+    shard: Shard,
+    force: bool,
+) -> anyhow::Result<output::OutputDir> {
+    output::OutputDir::prepare(out, pipeline, shard, force).map_err(|e| match e {
+        output::OutputError::Conflict(msg) => anyhow::Error::from(BadInput(msg)),
+        other => anyhow::Error::from(other),
+    })
+}
+
+fn cmd_clearance(args: ClearanceArgs) -> anyhow::Result<()> {
+    let request = clearance_cli::ClearanceRequest {
+        body: args.body,
+        impact_speed_mps: args.impact_speed,
+        wind_speed_mps: args.wind,
+        depth_m: args.depth,
+        radius_m: args.radius,
+        confidence: args.confidence,
+        peakedness_n: args.peakedness,
+        depth_step_m: args.depth_step,
+        monte_carlo_members: args.monte_carlo,
+    };
+    let pipeline = clearance_cli::build_pipeline(&request).map_err(|e| BadInput(e.to_string()))?;
+    let guard = match &args.out {
+        Some(out) => Some(prepare_out(out, &pipeline, Shard::default(), args.force)?),
+        None => None,
+    };
+    let options = RunOptions {
+        threads: args.threads,
+        shard: Shard::default(),
+        progress: false,
+    };
+    let pool = pipeline::thread_pool(args.threads).context("starting the worker threads")?;
+    let answer = pool.install(|| -> anyhow::Result<clearance_cli::ClearanceAnswer> {
+        let result = pipeline::run_in_current_pool(&pipeline, &options);
+        let answer = clearance_cli::answer(&pipeline, &result, &request);
+        if let (Some(guard), Some(out)) = (&guard, &args.out) {
+            output::write_run(guard, &pipeline, result)
+                .with_context(|| format!("writing outputs to {}", out.display()))?;
+        }
+        Ok(answer)
+    })?;
+    if args.json {
+        let json = serde_json::to_string_pretty(&answer).context("rendering the answer")?;
+        print_stdout(&format!("{json}\n"))
+    } else {
+        print_stdout(&clearance_cli::render_text(&answer))
+    }
 }
 
 fn cmd_trajectory(args: TrajectoryArgs) -> anyhow::Result<()> {
@@ -142,6 +192,7 @@ fn main() -> ExitCode {
         Command::Trajectory(a) => cmd_trajectory(a),
         Command::Stats(a) => cmd_stats(a),
         Command::Validate(a) => cmd_validate(a),
+        Command::Clearance(a) => cmd_clearance(a),
         Command::Calibrate(a) => match wavestrike::calibrate_cli::run(&a) {
             Ok(text) => print_stdout(&text),
             Err(wavestrike::calibrate_cli::CalibrateCliError::BadInput(m)) => {

@@ -513,6 +513,42 @@ pub fn monte_carlo_statistics(
     out
 }
 
+/// Monte Carlo: bootstrap percentile interval of `P(r ≤ clearance_radius_m)` at
+/// `opts.confidence_level`, resampling the members (with replacement, same size) from
+/// `ChaCha8Rng::seed_from_u64(bootstrap_seed)`; each resample's P is formed as in
+/// [`monte_carlo_statistics`] (over its reached members when renormalising, else over all).
+/// None without resamples or when no member reached the depth.
+pub fn bootstrap_within_clearance_ci(
+    drift_m: &[Option<f64>],
+    opts: &StatsOptions,
+    bootstrap_seed: u64,
+) -> Option<(f64, f64)> {
+    let m = drift_m.len();
+    let resamples = opts.bootstrap_resamples as usize;
+    if resamples == 0 || !drift_m.iter().any(|v| finite(*v).is_some()) {
+        return None;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(bootstrap_seed);
+    let mut boot = Vec::with_capacity(resamples);
+    for _ in 0..resamples {
+        let (mut reached, mut within) = (0usize, 0usize);
+        for _ in 0..m {
+            if let Some(r) = finite(drift_m[rng.random_range(0..m)]) {
+                reached += 1;
+                within += usize::from(r <= opts.clearance_radius_m);
+            }
+        }
+        let denom = if opts.renormalise { reached } else { m };
+        if denom > 0 {
+            boot.push(within as f64 / denom as f64);
+        }
+    }
+    boot.sort_by(f64::total_cmp);
+    let lo = 0.5 * (1.0 - opts.confidence_level);
+    let hi = 0.5 * (1.0 + opts.confidence_level);
+    (!boot.is_empty()).then(|| (type7_sorted(&boot, lo), type7_sorted(&boot, hi)))
+}
+
 fn bootstrap_ci(
     x: &[f64],
     levels: [f64; 3],
@@ -1043,6 +1079,40 @@ mod tests {
             assert!(close(sq.q50_m.unwrap(), c * d.quantile(0.5), 1e-4));
             assert!(close(sq.p_within_clearance.unwrap(), d.cdf(2.1 / c), 1e-6));
         }
+    }
+
+    /// P is a binomial proportion: with N = 400 members, half within the radius, the bootstrap
+    /// interval at 95 % is close to the normal one, 0.5 ± 1.96·√(0.25/400) = 0.5 ± 0.049.
+    #[test]
+    fn bootstrap_interval_of_p_within_clearance() {
+        let o = StatsOptions {
+            bootstrap_resamples: 2000,
+            ..StatsOptions::default()
+        };
+        let half: Vec<Option<f64>> = (0..400)
+            .map(|i| Some(if i % 2 == 0 { 1.0 } else { 3.0 }))
+            .collect();
+        let (lo, hi) = bootstrap_within_clearance_ci(&half, &o, 5).unwrap();
+        assert!(
+            (lo - 0.451).abs() < 0.015 && (hi - 0.549).abs() < 0.015,
+            "{lo} {hi}"
+        );
+        assert_eq!(bootstrap_within_clearance_ci(&half, &o, 5), Some((lo, hi)));
+        // Every member within (or none): no spread.
+        let all: Vec<Option<f64>> = vec![Some(0.5); 50];
+        assert_eq!(bootstrap_within_clearance_ci(&all, &o, 1), Some((1.0, 1.0)));
+        let none: Vec<Option<f64>> = vec![Some(5.0), None, Some(7.0)];
+        assert_eq!(
+            bootstrap_within_clearance_ci(&none, &o, 1),
+            Some((0.0, 0.0))
+        );
+        // Nothing reached, or no resamples: no interval.
+        assert_eq!(bootstrap_within_clearance_ci(&[None, None], &o, 1), None);
+        let off = StatsOptions {
+            bootstrap_resamples: 0,
+            ..o
+        };
+        assert_eq!(bootstrap_within_clearance_ci(&half, &off, 1), None);
     }
 
     #[test]

@@ -1159,6 +1159,25 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
         v.extend(flags.iter().map(|(f, x)| format!("{f}={x}")));
         v
     };
+    // A clearance question with --out, so that a refusal is seen to create nothing.
+    let clear = |overrides: &[(&str, &str)]| {
+        let mut flags = vec![
+            ("--body", "mk84"),
+            ("--impact-speed", "300"),
+            ("--wind", "10"),
+            ("--depth", "40"),
+        ];
+        for (f, v) in overrides {
+            match flags.iter_mut().find(|(g, _)| g == f) {
+                Some(kv) => kv.1 = v,
+                None => flags.push((f, v)),
+            }
+        }
+        let mut v = vec!["clearance".to_string()];
+        v.extend(flags.iter().map(|(f, x)| format!("{f}={x}")));
+        v.extend(["--out".to_string(), out.clone()]);
+        v
+    };
     let c = |id, args, env, stderr| CliRow {
         id,
         args,
@@ -1190,6 +1209,11 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
         c("cli-traj-depths-order", traj(&[("--depths", "50,10")]), vec![], vec!["--depths = 10 is out of range: allowed finite depths > 0 (m), strictly increasing"]),
         c("cli-traj-depths-nan", traj(&[("--depths", "10,nan")]), vec![], vec!["--depths", "not finite"]),
         c("cli-traj-integrator", traj(&[("--integrator", "euler")]), vec![], vec!["--integrator", "euler"]),
+        c("cli-clear-wind-negative", clear(&[("--wind", "-3")]), vec![], vec!["--wind = -3 is not allowed: 1 to 14 m/s"]),
+        c("cli-clear-wind-high", clear(&[("--wind", "20")]), vec![], vec!["--wind = 20 is not allowed: 1 to 14 m/s"]),
+        c("cli-clear-body-unknown", clear(&[("--body", "mk85")]), vec![], vec!["--body = \"mk85\" is not allowed: a body of the library: mk84"]),
+        c("cli-clear-depth-beyond", clear(&[("--depth", "1000")]), vec![], vec!["--depth = 1000 is not allowed: 0 < depth <= ", "the stop depth"]),
+        c("cli-clear-confidence", clear(&[("--confidence", "1.5")]), vec![], vec!["--confidence = 1.5 is not allowed: 0 < confidence <= 1"]),
     ]
 }
 

@@ -1,0 +1,479 @@
+//! `wavestrike clearance`: the planner's question in the planner's terms. A body from the library,
+//! an impact speed and a wind speed become a one-case pipeline with every other setting (model,
+//! integrator, stopping, ensemble, statistics) taken from the embedded default pipeline, read when
+//! the command runs; the ensemble runs in memory and the answer is P(r ≤ R) at the depth asked,
+//! the median and q0.95 drift there, and the deepest depth cleared with the confidence asked,
+//! interpolated on a printed depth grid.
+
+use serde::Serialize;
+
+use crate::body::{BodySpec, PRESETS};
+use crate::config::{Pipeline, Sampling, DEFAULT_PIPELINE_NAME, DEFAULT_PIPELINE_TOML, MAX_DEPTHS};
+use crate::pipeline::{derive_seed, RunResult};
+use crate::sea_state::{WindSeaState, WIND_SPEED_MAX_MPS, WIND_SPEED_MIN_MPS};
+use crate::sinks::clearance::max_clearable_depth;
+use crate::stats;
+
+/// Default `--depth-step`: spacing of the depth grid on which the clearable depth is
+/// interpolated (m); fine against the tens of metres over which P(r ≤ R) changes.
+pub const DEFAULT_DEPTH_STEP_M: f64 = 5.0;
+/// Default `--confidence`: the probability of staying within the radius a depth must reach.
+pub const DEFAULT_CONFIDENCE: f64 = 0.9;
+/// Name of the one case of the pipeline the command builds.
+pub const CASE_NAME: &str = "clearance";
+/// Sub-stream tag of the bootstrap of P(r ≤ R) (apart from the statistics' own streams).
+const BOOTSTRAP_STREAM: u64 = 0xC1EA_2A4C;
+
+/// What the command was asked for (flags as given; None takes the embedded pipeline's value).
+#[derive(Debug, Clone)]
+pub struct ClearanceRequest {
+    pub body: String,
+    pub impact_speed_mps: f64,
+    pub wind_speed_mps: f64,
+    pub depth_m: f64,
+    /// None: the embedded pipeline's `statistics.clearance_radius_m`.
+    pub radius_m: Option<f64>,
+    pub confidence: f64,
+    /// None: the embedded pipeline's first case's n.
+    pub peakedness_n: Option<f64>,
+    pub depth_step_m: f64,
+    /// Some: a seeded Monte Carlo ensemble of this many members instead of the quadrature.
+    pub monte_carlo_members: Option<u32>,
+}
+
+/// A rejected request, naming the flag and what is allowed (exit 2).
+#[derive(Debug, thiserror::Error)]
+#[error("--{flag} = {value} is not allowed: {allowed}")]
+pub struct ClearanceRequestError {
+    pub flag: &'static str,
+    pub value: String,
+    pub allowed: String,
+}
+
+fn refuse(
+    flag: &'static str,
+    value: impl ToString,
+    allowed: impl Into<String>,
+) -> ClearanceRequestError {
+    ClearanceRequestError {
+        flag,
+        value: value.to_string(),
+        allowed: allowed.into(),
+    }
+}
+
+/// The answer, as printed (`--json` prints this document).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClearanceAnswer {
+    /// The pipeline whose model and settings were used, and its description.
+    pub model_pipeline: String,
+    pub model_source: String,
+    pub model_description: String,
+    pub body: String,
+    pub body_description: String,
+    pub impact_speed_mps: f64,
+    pub wind_speed_mps: f64,
+    pub wind_slope_relation: String,
+    pub mean_square_slope: f64,
+    pub slope_sigma: f64,
+    pub peakedness_n: f64,
+    /// `quadrature` or `monte-carlo`.
+    pub sampling: String,
+    pub members: u32,
+    pub radius_m: f64,
+    pub depth_m: f64,
+    pub reached: u32,
+    pub p_within_radius: Option<f64>,
+    /// Monte Carlo only: bootstrap interval of P at `interval_confidence_level`.
+    pub p_within_radius_interval: Option<(f64, f64)>,
+    pub interval_confidence_level: f64,
+    pub q50_m: Option<f64>,
+    pub q95_m: Option<f64>,
+    pub confidence: f64,
+    /// Deepest depth with P ≥ confidence from the surface down (None: even the shallowest fails).
+    pub max_clearable_depth_m: Option<f64>,
+    /// True when every grid depth passes: the clearable depth is at least the grid's end.
+    pub cleared_to_grid_end: bool,
+    pub depths_m: Vec<f64>,
+    pub p_within_radius_by_depth: Vec<Option<f64>>,
+}
+
+/// The depth grid: every `step` down to the stop depth (included), with the asked depth.
+pub fn depth_grid(step_m: f64, stop_depth_m: f64, depth_m: f64) -> Vec<f64> {
+    let count = (stop_depth_m / step_m + 1e-9).floor() as usize;
+    let mut grid: Vec<f64> = (1..=count).map(|k| k as f64 * step_m).collect();
+    grid.push(stop_depth_m);
+    grid.push(depth_m);
+    grid.sort_by(f64::total_cmp);
+    grid.dedup();
+    grid
+}
+
+/// Check the request against the embedded pipeline and build the one-case pipeline to run.
+pub fn build_pipeline(req: &ClearanceRequest) -> Result<Pipeline, ClearanceRequestError> {
+    let base = Pipeline::embedded_default();
+    let mut table: toml::Table =
+        toml::from_str(DEFAULT_PIPELINE_TOML).expect("the embedded pipeline is valid TOML");
+    let first_case = base
+        .cases
+        .first()
+        .expect("the embedded pipeline has a case");
+    if BodySpec::preset(&req.body).is_err() {
+        let known: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+        return Err(refuse(
+            "body",
+            format!("{:?}", req.body),
+            format!(
+                "a body of the library: {} (docs/bodies.md)",
+                known.join(", ")
+            ),
+        ));
+    }
+    if !(req.impact_speed_mps.is_finite() && req.impact_speed_mps > 0.0) {
+        return Err(refuse(
+            "impact-speed",
+            req.impact_speed_mps,
+            "a finite number > 0 (m/s)",
+        ));
+    }
+    if !(WIND_SPEED_MIN_MPS..=WIND_SPEED_MAX_MPS).contains(&req.wind_speed_mps) {
+        return Err(refuse(
+            "wind",
+            req.wind_speed_mps,
+            format!(
+                "{WIND_SPEED_MIN_MPS} to {WIND_SPEED_MAX_MPS} m/s at 12.5 m height (Cox & Munk's clean-surface data; docs/sea-state.md)"
+            ),
+        ));
+    }
+    let n = req.peakedness_n.unwrap_or(first_case.peakedness_n);
+    if !(n.is_finite() && n > 1.0) {
+        return Err(refuse("peakedness", n, "a finite number > 1"));
+    }
+    let relation = base.file.ensemble.wind_slope_relation;
+    if let Err(e) = WindSeaState::resolve(req.wind_speed_mps, relation, n) {
+        return Err(refuse("peakedness", n, e.to_string()));
+    }
+    let stop_depth = *base
+        .depths_m()
+        .last()
+        .expect("the embedded pipeline has depths");
+    if !(req.depth_m.is_finite() && req.depth_m > 0.0 && req.depth_m <= stop_depth) {
+        return Err(refuse(
+            "depth",
+            req.depth_m,
+            format!(
+                "0 < depth <= {stop_depth} m, the stop depth of {} (its deepest depth)",
+                base.source_name
+            ),
+        ));
+    }
+    let radius = req
+        .radius_m
+        .unwrap_or(base.file.statistics.clearance_radius_m);
+    if !(radius.is_finite() && radius >= 0.0) {
+        return Err(refuse("radius", radius, "a finite number >= 0 (m)"));
+    }
+    if !(req.confidence > 0.0 && req.confidence <= 1.0) {
+        return Err(refuse("confidence", req.confidence, "0 < confidence <= 1"));
+    }
+    let max_step_count = (MAX_DEPTHS - 2) as f64;
+    if !(req.depth_step_m.is_finite()
+        && req.depth_step_m > 0.0
+        && stop_depth / req.depth_step_m <= max_step_count)
+    {
+        return Err(refuse(
+            "depth-step",
+            req.depth_step_m,
+            format!("a finite number > 0 (m) giving at most {max_step_count} depths down to {stop_depth} m"),
+        ));
+    }
+    if let Some(mc) = req.monte_carlo_members {
+        if !(1..=crate::config::MAX_MEMBERS_PER_CASE).contains(&mc) {
+            return Err(refuse(
+                "monte-carlo",
+                mc,
+                format!("an integer in [1, {}]", crate::config::MAX_MEMBERS_PER_CASE),
+            ));
+        }
+    }
+
+    let depths = depth_grid(req.depth_step_m, stop_depth, req.depth_m);
+    let mut case = toml::Table::new();
+    case.insert("name".into(), CASE_NAME.into());
+    case.insert("impact_speed_mps".into(), req.impact_speed_mps.into());
+    case.insert("peakedness_n".into(), n.into());
+    case.insert("wind_speed_mps".into(), req.wind_speed_mps.into());
+    match req.monte_carlo_members {
+        Some(mc) => {
+            case.insert("monte_carlo_members".into(), i64::from(mc).into());
+        }
+        None => {
+            if let Sampling::Quadrature { intervals, s_max } = first_case.sampling {
+                case.insert("intervals".into(), i64::from(intervals).into());
+                case.insert("s_max".into(), s_max.into());
+            }
+        }
+    }
+    table.insert("name".into(), CASE_NAME.into());
+    table.insert(
+        "description".into(),
+        format!(
+            "wavestrike clearance: {} at {} m/s, wind {} m/s, n = {n}; every other setting from {}",
+            req.body, req.impact_speed_mps, req.wind_speed_mps, base.source_name
+        )
+        .into(),
+    );
+    table.insert("body".into(), req.body.clone().into());
+    table.insert(
+        "depths_m".into(),
+        toml::Value::Array(depths.iter().map(|&d| d.into()).collect()),
+    );
+    table.insert("cases".into(), toml::Value::Array(vec![case.into()]));
+    table.remove("sweep");
+    let statistics = table
+        .entry("statistics")
+        .or_insert(toml::Value::Table(toml::Table::new()));
+    if let Some(t) = statistics.as_table_mut() {
+        t.insert("clearance_radius_m".into(), radius.into());
+    }
+    let text = toml::to_string(&table).expect("a TOML table serialises");
+    Pipeline::from_toml(
+        &text,
+        &format!("wavestrike clearance (settings of {DEFAULT_PIPELINE_NAME})"),
+    )
+    .map_err(|e| refuse("body", format!("{:?}", req.body), e.to_string()))
+}
+
+/// The answer from a whole run of the pipeline [`build_pipeline`] made.
+pub fn answer(pipeline: &Pipeline, result: &RunResult, req: &ClearanceRequest) -> ClearanceAnswer {
+    let base = Pipeline::embedded_default();
+    let case_result = &result.cases[0];
+    let case = &case_result.case;
+    let depths = pipeline.depths_m().to_vec();
+    let d = depths
+        .iter()
+        .position(|&x| x == req.depth_m)
+        .expect("the grid holds the asked depth");
+    let s = &case_result.statistics[d];
+    let opts = &pipeline.file.statistics;
+    let interval = match case.sampling {
+        Sampling::MonteCarlo { seed, .. } => {
+            let drift: Vec<Option<f64>> =
+                case_result.members.iter().map(|m| m.drift_m(d)).collect();
+            stats::bootstrap_within_clearance_ci(
+                &drift,
+                opts,
+                derive_seed(seed, &[0, d as u64, BOOTSTRAP_STREAM]),
+            )
+        }
+        Sampling::Quadrature { .. } => None,
+    };
+    let p: Vec<Option<f64>> = case_result
+        .statistics
+        .iter()
+        .map(|s| s.p_within_clearance)
+        .collect();
+    let max_depth = max_clearable_depth(&depths, &p, req.confidence);
+    let sea = case.sea_state.expect("the case gives the wind");
+    ClearanceAnswer {
+        model_pipeline: base.name().to_string(),
+        model_source: base.source_name.clone(),
+        model_description: base.file.description.clone(),
+        body: pipeline.body.name.clone(),
+        body_description: pipeline.body.description.clone(),
+        impact_speed_mps: case.impact_speed_mps,
+        wind_speed_mps: sea.wind_speed_mps,
+        wind_slope_relation: sea.wind_slope_relation.as_str().to_string(),
+        mean_square_slope: sea.mean_square_slope,
+        slope_sigma: case.slope_sigma,
+        peakedness_n: case.peakedness_n,
+        sampling: match case.sampling {
+            Sampling::Quadrature { .. } => "quadrature".into(),
+            Sampling::MonteCarlo { .. } => "monte-carlo".into(),
+        },
+        members: case.member_count(),
+        radius_m: opts.clearance_radius_m,
+        depth_m: req.depth_m,
+        reached: s.reached,
+        p_within_radius: s.p_within_clearance,
+        p_within_radius_interval: interval,
+        interval_confidence_level: opts.confidence_level,
+        q50_m: s.q50_m,
+        q95_m: s.q95_m,
+        confidence: req.confidence,
+        max_clearable_depth_m: max_depth,
+        cleared_to_grid_end: p.iter().all(|x| x.is_some_and(|x| x >= req.confidence)),
+        depths_m: depths,
+        p_within_radius_by_depth: p,
+    }
+}
+
+fn num(x: Option<f64>, digits: usize) -> String {
+    x.map_or_else(
+        || "undefined (no member reached it)".into(),
+        |v| format!("{v:.digits$}"),
+    )
+}
+
+/// The answer as lines for a person.
+pub fn render_text(a: &ClearanceAnswer) -> String {
+    let mut s = format!(
+        "model: {} ({}): {}\n",
+        a.model_pipeline, a.model_source, a.model_description
+    );
+    s += &format!(
+        "case: {} at {} m/s; wind {} m/s at 12.5 m -> mss {:.5}, sigma {:.5} ({}), n = {}; {} members ({})\n",
+        a.body,
+        a.impact_speed_mps,
+        a.wind_speed_mps,
+        a.mean_square_slope,
+        a.slope_sigma,
+        a.wind_slope_relation,
+        a.peakedness_n,
+        a.members,
+        a.sampling
+    );
+    let interval = match a.p_within_radius_interval {
+        Some((lo, hi)) => format!(
+            " ({:.0} % bootstrap interval {lo:.4} to {hi:.4})",
+            100.0 * a.interval_confidence_level
+        ),
+        None if a.sampling == "quadrature" => " (quadrature: no sampling interval)".into(),
+        None => " (no bootstrap interval)".into(),
+    };
+    s += &format!(
+        "P(r <= {} m) at {} m: {}{interval}; {} of {} members reached it\n",
+        a.radius_m,
+        a.depth_m,
+        num(a.p_within_radius, 4),
+        a.reached,
+        a.members
+    );
+    s += &format!(
+        "drift at {} m: median {} m, q0.95 {} m\n",
+        a.depth_m,
+        num(a.q50_m, 3),
+        num(a.q95_m, 3)
+    );
+    let deepest = a.depths_m.last().copied().unwrap_or(f64::NAN);
+    s += &match a.max_clearable_depth_m {
+        None => format!(
+            "max depth cleared with P >= {}: none (the shallowest depth, {} m, fails)\n",
+            a.confidence, a.depths_m[0]
+        ),
+        Some(h) if a.cleared_to_grid_end => format!(
+            "max depth cleared with P >= {}: at least {h} m (every depth of the grid passes)\n",
+            a.confidence
+        ),
+        Some(h) => format!(
+            "max depth cleared with P >= {}: {h:.1} m (interpolated between grid depths)\n",
+            a.confidence
+        ),
+    };
+    let grid: Vec<String> = a.depths_m.iter().map(|d| format!("{d}")).collect();
+    s += &format!(
+        "depth grid (m, down to the stop depth {deepest}): {}\n",
+        grid.join(", ")
+    );
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request() -> ClearanceRequest {
+        ClearanceRequest {
+            body: "mk84".into(),
+            impact_speed_mps: 300.0,
+            wind_speed_mps: 10.0,
+            depth_m: 40.0,
+            radius_m: None,
+            confidence: DEFAULT_CONFIDENCE,
+            peakedness_n: None,
+            depth_step_m: DEFAULT_DEPTH_STEP_M,
+            monte_carlo_members: None,
+        }
+    }
+
+    #[test]
+    fn grid_steps_down_to_the_stop_depth_and_holds_the_asked_depth() {
+        assert_eq!(
+            depth_grid(50.0, 250.0, 42.0),
+            vec![42.0, 50.0, 100.0, 150.0, 200.0, 250.0]
+        );
+        assert_eq!(depth_grid(40.0, 100.0, 40.0), vec![40.0, 80.0, 100.0]);
+    }
+
+    #[test]
+    fn bad_flags_are_named() {
+        let cases: Vec<(&str, Box<dyn Fn(&mut ClearanceRequest)>)> = vec![
+            (
+                "--body",
+                Box::new(|r: &mut ClearanceRequest| r.body = "mk85".into()),
+            ),
+            (
+                "--wind",
+                Box::new(|r: &mut ClearanceRequest| r.wind_speed_mps = -3.0),
+            ),
+            (
+                "--wind",
+                Box::new(|r: &mut ClearanceRequest| r.wind_speed_mps = 20.0),
+            ),
+            (
+                "--depth",
+                Box::new(|r: &mut ClearanceRequest| r.depth_m = 1000.0),
+            ),
+            (
+                "--depth",
+                Box::new(|r: &mut ClearanceRequest| r.depth_m = 0.0),
+            ),
+            (
+                "--impact-speed",
+                Box::new(|r: &mut ClearanceRequest| r.impact_speed_mps = 0.0),
+            ),
+            (
+                "--confidence",
+                Box::new(|r: &mut ClearanceRequest| r.confidence = 1.5),
+            ),
+            (
+                "--radius",
+                Box::new(|r: &mut ClearanceRequest| r.radius_m = Some(-1.0)),
+            ),
+            (
+                "--peakedness",
+                Box::new(|r: &mut ClearanceRequest| r.peakedness_n = Some(1.0)),
+            ),
+            (
+                "--depth-step",
+                Box::new(|r: &mut ClearanceRequest| r.depth_step_m = 0.0),
+            ),
+        ];
+        for (flag, edit) in cases {
+            let mut r = request();
+            edit(&mut r);
+            let e = build_pipeline(&r).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("{flag} = ")), "{flag}: {e}");
+        }
+    }
+
+    #[test]
+    fn the_pipeline_keeps_the_embedded_settings_and_takes_the_request() {
+        let base = Pipeline::embedded_default();
+        let mut r = request();
+        r.body = "mk82".into();
+        let p = build_pipeline(&r).unwrap();
+        assert_eq!(p.file.model, base.file.model);
+        assert_eq!(p.file.integrator, base.file.integrator);
+        assert_eq!(p.file.stopping, base.file.stopping);
+        assert_eq!(p.file.seed, base.file.seed);
+        assert_eq!(p.body, BodySpec::preset("mk82").unwrap());
+        assert_eq!(p.cases.len(), 1);
+        let c = &p.cases[0];
+        assert_eq!(c.sampling, base.cases[0].sampling);
+        assert_eq!(c.peakedness_n, base.cases[0].peakedness_n);
+        assert_eq!(c.sea_state.unwrap().wind_speed_mps, 10.0);
+        assert_eq!(p.depths_m().last(), base.depths_m().last());
+        assert!(p.depths_m().contains(&40.0));
+    }
+}

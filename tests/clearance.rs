@@ -116,6 +116,15 @@ fn a_body_is_selected_by_name_as_by_preset() {
     );
 }
 
+/// A JSON array of numbers (nulls refused).
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("an array")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}
+
 fn json_of(path: &Path) -> Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
 }
@@ -267,12 +276,7 @@ fn clearance_answers_as_a_full_run_of_the_same_case_and_writes_nothing() {
     let base = Pipeline::embedded_default();
     assert_eq!(a["model_pipeline"], base.name());
     assert!((a["slope_sigma"].as_f64().unwrap() / sigma_rms(10.0) - 1.0).abs() < 1e-14);
-    let depths: Vec<f64> = a["depths_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|d| d.as_f64().unwrap())
-        .collect();
+    let depths = floats(&a["depths_m"]);
     assert!(depths.contains(&40.0));
     assert_eq!(depths.last(), base.depths_m().last());
     assert!(depths.windows(2).all(|w| w[1] - w[0] <= 5.0 + 1e-12));
@@ -292,13 +296,7 @@ fn clearance_answers_as_a_full_run_of_the_same_case_and_writes_nothing() {
         .iter()
         .map(|r| r["p_within_clearance"].as_f64().unwrap())
         .collect();
-    let by_depth: Vec<f64> = a["p_within_radius_by_depth"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
-    assert_eq!(p, by_depth);
+    assert_eq!(p, floats(&a["p_within_radius_by_depth"]));
     let at = depths.iter().position(|&d| d == 40.0).unwrap();
     assert_eq!(a["p_within_radius"], rows[at]["p_within_clearance"]);
     assert_eq!(a["q50_m"], rows[at]["q50_m"]);
@@ -323,7 +321,7 @@ fn monte_carlo_clearance_matches_the_run_and_brackets_p_by_its_bootstrap() {
             "--wind",
             "6",
             "--depth",
-            "30",
+            "15",
             "--monte-carlo",
             "60",
             "--peakedness",
@@ -331,12 +329,7 @@ fn monte_carlo_clearance_matches_the_run_and_brackets_p_by_its_bootstrap() {
         ],
         tmp.path(),
     );
-    let depths: Vec<f64> = a["depths_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|d| d.as_f64().unwrap())
-        .collect();
+    let depths = floats(&a["depths_m"]);
     let mut case = toml::Table::new();
     case.insert("name".into(), "full".into());
     case.insert("impact_speed_mps".into(), 250.0.into());
@@ -345,7 +338,7 @@ fn monte_carlo_clearance_matches_the_run_and_brackets_p_by_its_bootstrap() {
     case.insert("monte_carlo_members".into(), 60.into());
     let summary = run_pipeline_like_clearance("mk82", case, &depths, tmp.path());
     let rows = summary["cases"][0]["depths"].as_array().unwrap();
-    let at = depths.iter().position(|&d| d == 30.0).unwrap();
+    let at = depths.iter().position(|&d| d == 15.0).unwrap();
     assert_eq!(a["sampling"], "monte-carlo");
     assert_eq!(a["p_within_radius"], rows[at]["p_within_clearance"]);
     assert_eq!(a["q50_m"], rows[at]["q50_m"]);
@@ -355,5 +348,13 @@ fn monte_carlo_clearance_matches_the_run_and_brackets_p_by_its_bootstrap() {
         Value::Array(v) => (v[0].as_f64().unwrap(), v[1].as_f64().unwrap()),
         other => panic!("no interval: {other}"),
     };
-    assert!(lo <= p && p <= hi, "{lo} {p} {hi}");
+    // P is a proportion of 60 members here strictly between 0 and 1: the interval holds it and
+    // is about as wide as the normal approximation's 2 · 1.96 · √(p(1 − p)/60).
+    assert!(p > 0.0 && p < 1.0, "{p}");
+    assert!(lo < p && p < hi, "{lo} {p} {hi}");
+    let normal = 2.0 * 1.96 * (p * (1.0 - p) / 60.0).sqrt();
+    assert!(
+        ((hi - lo) / normal - 1.0).abs() < 0.3,
+        "{lo} {hi} vs {normal}"
+    );
 }

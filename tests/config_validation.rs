@@ -134,6 +134,20 @@ const NONNEG: &str = "a finite number >= 0";
 const UNIT: &str = "0 < value < 1";
 const U64: &str = "allowed a whole number in [0, 18446744073709551615]";
 
+/// A case that gives the wind `raw` (outside Cox & Munk's range) instead of σ.
+fn wind_row(id: &'static str, raw: &'static str, shown: &'static str) -> Row {
+    row(
+        id,
+        "cases[0].wind_speed_mps",
+        vec![
+            Edit::Del("cases[0]", "slope_sigma"),
+            set("cases[0]", "wind_speed_mps", raw),
+        ],
+        shown,
+        "1 to 14 m/s",
+    )
+}
+
 fn rows() -> Vec<Row> {
     let many_depths = format!(
         "[{}]",
@@ -909,26 +923,8 @@ fn rows() -> Vec<Row> {
             "given with slope_sigma",
             "exactly one of slope_sigma and wind_speed_mps",
         ),
-        row(
-            "case-wind-negative",
-            "cases[0].wind_speed_mps",
-            vec![
-                Edit::Del("cases[0]", "slope_sigma"),
-                set("cases[0]", "wind_speed_mps", "-3.0"),
-            ],
-            "-3",
-            "1 to 14 m/s",
-        ),
-        row(
-            "case-wind-high",
-            "cases[0].wind_speed_mps",
-            vec![
-                Edit::Del("cases[0]", "slope_sigma"),
-                set("cases[0]", "wind_speed_mps", "20.0"),
-            ],
-            "20",
-            "1 to 14 m/s",
-        ),
+        wind_row("case-wind-negative", "-3.0", "-3"),
+        wind_row("case-wind-high", "20.0", "20"),
         row(
             "wind-relation-n",
             "ensemble.wind_slope_relation",

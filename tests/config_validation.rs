@@ -1117,6 +1117,21 @@ struct CliRow {
     stderr: Vec<&'static str>,
 }
 
+/// `name` with its `defaults` flags, `overrides` replacing or adding some, as `--flag=value` (so
+/// that negative numbers reach the value parser).
+fn subcommand(name: &str, defaults: &[(&str, &str)], overrides: &[(&str, &str)]) -> Vec<String> {
+    let mut flags = defaults.to_vec();
+    for &(f, v) in overrides {
+        match flags.iter_mut().find(|(g, _)| *g == f) {
+            Some(kv) => kv.1 = v,
+            None => flags.push((f, v)),
+        }
+    }
+    let mut v = vec![name.to_string()];
+    v.extend(flags.iter().map(|(f, x)| format!("{f}={x}")));
+    v
+}
+
 fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
     let smoke = common::root()
         .join("pipelines/smoke.toml")
@@ -1138,39 +1153,29 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
         v.extend(extra.iter().map(|s| s.to_string()));
         v
     };
-    // `--flag=value`, so that negative numbers reach the value parser.
     let traj = |overrides: &[(&str, &str)]| {
-        let mut flags = vec![
-            ("--impact-speed", "300"),
-            ("--slope-sigma", "0.2"),
-            ("--slope", "1"),
-        ];
-        for (f, v) in overrides {
-            match flags.iter_mut().find(|(g, _)| g == f) {
-                Some(kv) => kv.1 = v,
-                None => flags.push((f, v)),
-            }
-        }
-        let mut v = vec!["trajectory".to_string()];
-        v.extend(flags.iter().map(|(f, x)| format!("{f}={x}")));
-        v
+        subcommand(
+            "trajectory",
+            &[
+                ("--impact-speed", "300"),
+                ("--slope-sigma", "0.2"),
+                ("--slope", "1"),
+            ],
+            overrides,
+        )
     };
     // A clearance question with --out, so that a refusal is seen to create nothing.
     let clear = |overrides: &[(&str, &str)]| {
-        let mut flags = vec![
-            ("--body", "mk84"),
-            ("--impact-speed", "300"),
-            ("--wind", "10"),
-            ("--depth", "40"),
-        ];
-        for (f, v) in overrides {
-            match flags.iter_mut().find(|(g, _)| g == f) {
-                Some(kv) => kv.1 = v,
-                None => flags.push((f, v)),
-            }
-        }
-        let mut v = vec!["clearance".to_string()];
-        v.extend(flags.iter().map(|(f, x)| format!("{f}={x}")));
+        let mut v = subcommand(
+            "clearance",
+            &[
+                ("--body", "mk84"),
+                ("--impact-speed", "300"),
+                ("--wind", "10"),
+                ("--depth", "40"),
+            ],
+            overrides,
+        );
         v.extend(["--out".to_string(), out.clone()]);
         v
     };

@@ -125,6 +125,19 @@ fn floats(v: &Value) -> Vec<f64> {
         .collect()
 }
 
+/// The `wavestrike.sea_states` key-value metadata of a Parquet file, parsed.
+fn sea_states_of(path: &Path) -> Value {
+    let file = std::fs::File::open(path).unwrap();
+    let reader =
+        parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+    let kv = reader.metadata().file_metadata().key_value_metadata();
+    let text = kv
+        .and_then(|kv| kv.iter().find(|k| k.key == "wavestrike.sea_states"))
+        .and_then(|k| k.value.clone())
+        .expect("sea-state metadata");
+    serde_json::from_str(&text).unwrap()
+}
+
 fn json_of(path: &Path) -> Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
 }
@@ -159,20 +172,7 @@ fn every_output_records_the_wind_next_to_sigma() {
         "{report}"
     );
 
-    let stats = std::fs::File::open(out.join("stats/shard=all/part-0.parquet")).unwrap();
-    let reader = parquet::file::reader::SerializedFileReader::new(stats).unwrap();
-    use parquet::file::reader::FileReader;
-    let kv = reader
-        .metadata()
-        .file_metadata()
-        .key_value_metadata()
-        .unwrap();
-    let states = kv
-        .iter()
-        .find(|k| k.key == "wavestrike.sea_states")
-        .and_then(|k| k.value.clone())
-        .expect("sea-state metadata");
-    let states: Value = serde_json::from_str(&states).unwrap();
+    let states = sea_states_of(&out.join("stats/shard=all/part-0.parquet"));
     assert_eq!(states["calm"], *sea);
 
     let mcap = std::fs::read(out.join("mcap/calm.shard-00000-of-00001.mcap")).unwrap();
@@ -357,4 +357,44 @@ fn monte_carlo_clearance_matches_the_run_and_brackets_p_by_its_bootstrap() {
         ((hi - lo) / normal - 1.0).abs() < 0.3,
         "{lo} {hi} vs {normal}"
     );
+}
+
+#[test]
+fn a_wind_sweep_writes_the_wind_beside_sigma_in_the_clearance_dataset() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pipe = tmp.path().join("sweep.toml");
+    std::fs::write(
+        &pipe,
+        "name = \"wind-sweep\"\nseed = 2\n[ensemble]\nintervals = 4\n[sweep]\nwind_speed_mps = [4.0, 9.0]\ndepths_m = [10.0, 20.0]\n[sweep.base]\nimpact_speed_mps = 300.0\npeakedness_n = 2.0\n[outputs]\nfigures = false\nreport = false\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    common::run_pipeline(&pipe, &out, &[]);
+    let file = std::fs::File::open(out.join("clearance/shard=all/part-0.parquet")).unwrap();
+    let reader =
+        parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+    let states = sea_states_of(&out.join("clearance/shard=all/part-0.parquet"));
+    let batch = reader.build().unwrap().next().unwrap().unwrap();
+    let col = |name: &str| {
+        batch
+            .column_by_name(name)
+            .unwrap()
+            .as_any()
+            .downcast_ref::<arrow_array::Float64Array>()
+            .unwrap()
+            .iter()
+            .map(|v| v.unwrap())
+            .collect::<Vec<f64>>()
+    };
+    assert_eq!(col("wind_speed_mps"), vec![4.0, 4.0, 9.0, 9.0]);
+    let sigma = col("slope_sigma");
+    for (i, u) in [4.0, 4.0, 9.0, 9.0].into_iter().enumerate() {
+        assert!(
+            (sigma[i] / sigma_rms(u) - 1.0).abs() < 1e-14,
+            "{i}: {}",
+            sigma[i]
+        );
+    }
+    assert_eq!(states["w4"]["slope_sigma"].as_f64(), Some(sigma[0]));
+    assert_eq!(states["w9"]["wind_speed_mps"].as_f64(), Some(9.0));
 }

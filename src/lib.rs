@@ -7,6 +7,7 @@
 pub mod body;
 pub mod calibrate;
 pub mod calibrate_cli;
+pub mod clearance_cli;
 pub mod cli;
 pub mod config;
 pub mod fixtures;
@@ -16,6 +17,7 @@ pub mod model;
 pub mod output;
 pub mod pipeline;
 pub mod report;
+pub mod sea_state;
 pub mod sinks;
 pub mod slicing;
 pub mod slope;

@@ -137,6 +137,20 @@ const U64: &str = "allowed a whole number in [0, 18446744073709551615]";
 /// What every name check's error states.
 const NAME: &str = "a single path component";
 
+/// A case that gives the wind `raw` (outside Cox & Munk's range) instead of σ.
+fn wind_row(id: &'static str, raw: &'static str, shown: &'static str) -> Row {
+    row(
+        id,
+        "cases[0].wind_speed_mps",
+        vec![
+            Edit::Del("cases[0]", "slope_sigma"),
+            set("cases[0]", "wind_speed_mps", raw),
+        ],
+        shown,
+        "1 to 14 m/s",
+    )
+}
+
 fn rows() -> Vec<Row> {
     // A 300-byte name, shown in errors by its first 32 bytes and its length.
     let long_name = "x".repeat(300);
@@ -215,9 +229,9 @@ fn rows() -> Vec<Row> {
         ),
         row(
             "missing-key",
-            "cases[0].slope_sigma",
-            vec![Edit::Del("cases[0]", "slope_sigma")],
-            "slope_sigma",
+            "cases[0].impact_speed_mps",
+            vec![Edit::Del("cases[0]", "impact_speed_mps")],
+            "impact_speed_mps",
             "missing field",
         ),
         row(
@@ -349,8 +363,8 @@ fn rows() -> Vec<Row> {
         row(
             "body-preset",
             "body.preset",
-            vec![set("body", "preset", "\"mk82\"")],
-            "\"mk82\"",
+            vec![set("body", "preset", "\"mk85\"")],
+            "\"mk85\"",
             "known presets: mk84",
         ),
         row(
@@ -1028,6 +1042,47 @@ fn rows() -> Vec<Row> {
             "1",
             "expected a boolean",
         ),
+        row(
+            "case-sigma-missing",
+            "cases[0].slope_sigma",
+            vec![Edit::Del("cases[0]", "slope_sigma")],
+            "(not given)",
+            "missing field: give exactly one of slope_sigma and wind_speed_mps",
+        ),
+        row(
+            "case-wind-and-sigma",
+            "cases[0].wind_speed_mps",
+            vec![set("cases[0]", "wind_speed_mps", "10.0")],
+            "given with slope_sigma",
+            "exactly one of slope_sigma and wind_speed_mps",
+        ),
+        wind_row("case-wind-negative", "-3.0", "-3"),
+        wind_row("case-wind-high", "20.0", "20"),
+        row(
+            "wind-relation-n",
+            "ensemble.wind_slope_relation",
+            vec![
+                Edit::Del("cases[0]", "slope_sigma"),
+                set("cases[0]", "wind_speed_mps", "10.0"),
+                set("ensemble", "wind_slope_relation", "\"liu-variance\""),
+            ],
+            "\"liu-variance\"",
+            "needs peakedness n > 2",
+        ),
+        row(
+            "wind-relation-name",
+            "ensemble.wind_slope_relation",
+            vec![set("ensemble", "wind_slope_relation", "\"variance\"")],
+            "variance",
+            "expected `rms-component` or `liu-variance`",
+        ),
+        row(
+            "body-name",
+            "body",
+            vec![set("", "body", "\"mk85\"")],
+            "\"mk85\"",
+            "known presets: mk84",
+        ),
     ]
 }
 
@@ -1195,6 +1250,21 @@ struct CliRow {
     stderr: Vec<&'static str>,
 }
 
+/// `name` with its `defaults` flags, `overrides` replacing or adding some, as `--flag=value` (so
+/// that negative numbers reach the value parser).
+fn subcommand(name: &str, defaults: &[(&str, &str)], overrides: &[(&str, &str)]) -> Vec<String> {
+    let mut flags = defaults.to_vec();
+    for &(f, v) in overrides {
+        match flags.iter_mut().find(|(g, _)| *g == f) {
+            Some(kv) => kv.1 = v,
+            None => flags.push((f, v)),
+        }
+    }
+    let mut v = vec![name.to_string()];
+    v.extend(flags.iter().map(|(f, x)| format!("{f}={x}")));
+    v
+}
+
 fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
     let smoke = common::root()
         .join("pipelines/smoke.toml")
@@ -1221,21 +1291,30 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
         v.extend(extra.iter().map(|s| s.to_string()));
         v
     };
-    // `--flag=value`, so that negative numbers reach the value parser.
     let traj = |overrides: &[(&str, &str)]| {
-        let mut flags = vec![
-            ("--impact-speed", "300"),
-            ("--slope-sigma", "0.2"),
-            ("--slope", "1"),
-        ];
-        for (f, v) in overrides {
-            match flags.iter_mut().find(|(g, _)| g == f) {
-                Some(kv) => kv.1 = v,
-                None => flags.push((f, v)),
-            }
-        }
-        let mut v = vec!["trajectory".to_string()];
-        v.extend(flags.iter().map(|(f, x)| format!("{f}={x}")));
+        subcommand(
+            "trajectory",
+            &[
+                ("--impact-speed", "300"),
+                ("--slope-sigma", "0.2"),
+                ("--slope", "1"),
+            ],
+            overrides,
+        )
+    };
+    // A clearance question with --out, so that a refusal is seen to create nothing.
+    let clear = |overrides: &[(&str, &str)]| {
+        let mut v = subcommand(
+            "clearance",
+            &[
+                ("--body", "mk84"),
+                ("--impact-speed", "300"),
+                ("--wind", "10"),
+                ("--depth", "40"),
+            ],
+            overrides,
+        );
+        v.extend(["--out".to_string(), out.clone()]);
         v
     };
     let c = |id, args, env, stderr| CliRow {
@@ -1271,6 +1350,11 @@ fn cli_rows(tmp: &Path, earlier: &Path) -> Vec<CliRow> {
         c("cli-traj-depths-order", traj(&[("--depths", "50,10")]), vec![], vec!["--depths = 10 is out of range: allowed finite depths > 0 (m), strictly increasing"]),
         c("cli-traj-depths-nan", traj(&[("--depths", "10,nan")]), vec![], vec!["--depths", "not finite"]),
         c("cli-traj-integrator", traj(&[("--integrator", "euler")]), vec![], vec!["--integrator", "euler"]),
+        c("cli-clear-wind-negative", clear(&[("--wind", "-3")]), vec![], vec!["--wind = -3 is not allowed: 1 to 14 m/s"]),
+        c("cli-clear-wind-high", clear(&[("--wind", "20")]), vec![], vec!["--wind = 20 is not allowed: 1 to 14 m/s"]),
+        c("cli-clear-body-unknown", clear(&[("--body", "mk85")]), vec![], vec!["--body = \"mk85\" is not allowed: a body of the library: mk84"]),
+        c("cli-clear-depth-beyond", clear(&[("--depth", "1000")]), vec![], vec!["--depth = 1000 is not allowed: 0 < depth <= ", "the stop depth"]),
+        c("cli-clear-confidence", clear(&[("--confidence", "1.5")]), vec![], vec!["--confidence = 1.5 is not allowed: 0 < confidence <= 1"]),
     ]
 }
 

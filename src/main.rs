@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::Parser;
 
 use wavestrike::cli::{
-    resolve_shard, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs, EXIT_BAD_INPUT,
+    resolve_shard_request, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs, EXIT_BAD_INPUT,
     EXIT_RUNTIME,
 };
 use wavestrike::config::{ConfigError, Pipeline};
@@ -29,9 +29,19 @@ fn load_pipeline(path: Option<&PathBuf>) -> anyhow::Result<Pipeline> {
     }
 }
 
+/// A directory that holds something this run must not mix with is bad input (exit 2).
+fn bad_if_conflict(e: output::OutputError) -> anyhow::Error {
+    match e {
+        output::OutputError::Conflict(msg) | output::OutputError::BadShard(msg) => {
+            anyhow::Error::from(BadInput(msg))
+        }
+        other => anyhow::Error::from(other),
+    }
+}
+
 fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
     let pipeline = load_pipeline(args.pipeline.as_ref())?;
-    let shard = resolve_shard(args.shard_index, args.shard_count, |n| {
+    let request = resolve_shard_request(args.shard_index, args.shard_count, |n| {
         std::env::var(n).ok()
     })
     .map_err(|e| BadInput(e.to_string()))?;
@@ -39,11 +49,13 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(pipeline.name()));
+    let decision = output::join_run_shape(&out, &pipeline, &request).map_err(bad_if_conflict)?;
+    if let (Some(note), false) = (&decision.note, args.quiet) {
+        eprintln!("{note}");
+    }
+    let shard = decision.shard;
     let guard =
-        output::OutputDir::prepare(&out, &pipeline, shard, args.force).map_err(|e| match e {
-            output::OutputError::Conflict(msg) => anyhow::Error::from(BadInput(msg)),
-            other => anyhow::Error::from(other),
-        })?;
+        output::OutputDir::prepare(&out, &pipeline, shard, args.force).map_err(bad_if_conflict)?;
     if guard.already_complete {
         if !args.quiet {
             eprintln!(

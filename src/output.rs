@@ -62,6 +62,9 @@ pub enum OutputError {
     /// The drift samples on disk do not cover the run (shards missing, rows missing).
     #[error("{0}")]
     Incomplete(String),
+    /// A shard request that fits neither its own count nor the run in the directory.
+    #[error("{0}")]
+    BadShard(String),
 }
 
 /// `shard=K-of-N` label used in file and directory names.
@@ -125,6 +128,113 @@ impl OutputDir {
 
     pub fn path(&self, rel: &str) -> PathBuf {
         self.root.join(rel)
+    }
+}
+
+/// The shard counts of the runs whose files are already in `root`, each with one file that shows
+/// it: shard manifests (`manifests/shard-K-of-N.json`), drift and members partitions
+/// (`shard=K-of-N/`) and MCAP files (`*.shard-K-of-N.mcap`). Hidden temporaries do not count.
+pub fn recorded_shard_counts(
+    root: &Path,
+) -> Result<std::collections::BTreeMap<u32, String>, OutputError> {
+    let mut counts = std::collections::BTreeMap::new();
+    let places: [(&str, fn(&str) -> Option<&str>); 4] = [
+        (MANIFEST_DIR, |n| n.strip_prefix("shard-")?.strip_suffix(".json")),
+        (parquet::DRIFT_DATASET, |n| n.strip_prefix("shard=")),
+        (parquet::MEMBERS_DATASET, |n| n.strip_prefix("shard=")),
+        (crate::sinks::mcap::DIR, |n| {
+            n.strip_suffix(".mcap")?.rsplit_once(".shard-").map(|(_, l)| l)
+        }),
+    ];
+    for (dir, label_of) in places {
+        let path = root.join(dir);
+        if !path.is_dir() {
+            continue;
+        }
+        for entry in fs::read_dir(&path).map_err(|e| SinkError::io(&path, e))? {
+            let name = entry
+                .map_err(|e| SinkError::io(&path, e))?
+                .file_name()
+                .to_string_lossy()
+                .into_owned();
+            if name.starts_with('.') {
+                continue;
+            }
+            if let Some(shard) = label_of(&name).and_then(parquet::parse_shard_label) {
+                counts
+                    .entry(shard.count)
+                    .or_insert_with(|| format!("{dir}/{name}"));
+            }
+        }
+    }
+    Ok(counts)
+}
+
+/// What [`join_run_shape`] decided.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShapeDecision {
+    pub shard: Shard,
+    /// Set when the requested count was replaced by the run's: why (for stderr).
+    pub note: Option<String>,
+}
+
+/// Make a shard request fit the run already in `root`, so that a task never starts a run of
+/// another shape there.
+///
+/// Applies only when `root` holds this same pipeline (another pipeline is refused or replaced by
+/// [`OutputDir::prepare`]). If the directory's files are of a run of N shards:
+/// - a count from `--shard-count` or the default whole run must equal N, else bad input;
+/// - a count from a scheduler's environment is only that array's size (a partial or resubmitted
+///   array, `--array=2`, reports 1): the task joins the run as shard K of N if K < N.
+pub fn join_run_shape(
+    root: &Path,
+    pipeline: &Pipeline,
+    request: &crate::cli::ShardRequest,
+) -> Result<ShapeDecision, OutputError> {
+    use crate::cli::ShardCountSource;
+    let unchanged = || match &request.range_error {
+        Some(e) => Err(OutputError::BadShard(e.0.clone())),
+        None => Ok(ShapeDecision {
+            shard: request.shard,
+            note: None,
+        }),
+    };
+    let existing = root.join(PIPELINE_FILE);
+    match fs::read_to_string(&existing) {
+        Ok(text) if text == pipeline.source_toml => {}
+        _ => return unchanged(),
+    }
+    let counts = recorded_shard_counts(root)?;
+    let wanted = request.shard.count;
+    if counts.is_empty() || counts.contains_key(&wanted) {
+        return unchanged();
+    }
+    let (&run_count, evidence) = counts.iter().next_back().expect("not empty");
+    let index = request.shard.index;
+    let refuse = |why: String| {
+        OutputError::Conflict(format!(
+            "{} holds a run of {run_count} shard(s) of this pipeline ({evidence}); {why} would start a run of another shape there: pass --shard-count {run_count} to join it, or choose another --out",
+            root.display()
+        ))
+    };
+    match &request.count_source {
+        ShardCountSource::Environment(var) if index < run_count => Ok(ShapeDecision {
+            shard: Shard {
+                index,
+                count: run_count,
+            },
+            note: Some(format!(
+                "wavestrike: {var} = {wanted} is this array's size, not the run's: joining the run of {run_count} shards in {} as shard {index} of {run_count}",
+                root.display()
+            )),
+        }),
+        ShardCountSource::Environment(var) => Err(refuse(format!(
+            "shard {index} of {wanted} (from {var})"
+        ))),
+        source => Err(refuse(format!(
+            "shard {index} of {wanted} ({})",
+            source.describe()
+        ))),
     }
 }
 

@@ -9,10 +9,7 @@ use std::collections::BTreeSet;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use arrow_array::cast::AsArray;
-use arrow_array::types::{Float64Type, Int32Type, Int64Type};
-use arrow_array::{Array, RecordBatch};
-use arrow_schema::DataType;
+use common::compare::dataset_rows;
 use common::{client_python, root, run_client, run_pipeline, wavestrike};
 use wavestrike::sinks::parquet::{self as pq, documented_type_name};
 
@@ -172,65 +169,6 @@ fn documented_schema_matches_the_written_files() {
             "{dataset}: metadata keys written vs documented"
         );
     }
-}
-
-/// Every row of `batches` as comparable cells (floats by their bits), sorted.
-#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
-enum Cell {
-    Null,
-    Bool(bool),
-    Int(i64),
-    Bits(u64),
-    Str(String),
-}
-
-fn sorted_rows(batches: &[RecordBatch]) -> (Vec<String>, Vec<Vec<Cell>>) {
-    let mut rows = Vec::new();
-    let mut names = Vec::new();
-    for b in batches {
-        names = b
-            .schema()
-            .fields()
-            .iter()
-            .map(|f| f.name().clone())
-            .collect();
-        for i in 0..b.num_rows() {
-            let row = b
-                .columns()
-                .iter()
-                .map(|a| {
-                    if a.is_null(i) {
-                        return Cell::Null;
-                    }
-                    match a.data_type() {
-                        DataType::Float64 => {
-                            Cell::Bits(a.as_primitive::<Float64Type>().value(i).to_bits())
-                        }
-                        DataType::Int32 => Cell::Int(a.as_primitive::<Int32Type>().value(i) as i64),
-                        DataType::Int64 => Cell::Int(a.as_primitive::<Int64Type>().value(i)),
-                        DataType::Boolean => Cell::Bool(a.as_boolean().value(i)),
-                        DataType::Dictionary(_, _) => {
-                            let d = a.as_dictionary::<Int32Type>();
-                            let k = d.keys().value(i) as usize;
-                            Cell::Str(d.values().as_string::<i32>().value(k).to_string())
-                        }
-                        other => panic!("unexpected column type {other}"),
-                    }
-                })
-                .collect();
-            rows.push(row);
-        }
-    }
-    rows.sort();
-    (names, rows)
-}
-
-fn dataset_rows(out: &Path, dataset: &str) -> (Vec<String>, Vec<Vec<Cell>>) {
-    let mut batches = Vec::new();
-    for f in pq::partition_files(out, dataset).unwrap() {
-        batches.extend(pq::read_file(&f.path).unwrap().1);
-    }
-    sorted_rows(&batches)
 }
 
 fn stats(out: &Path) -> std::process::Output {

@@ -212,3 +212,134 @@ fn shards_partition_the_members_exactly() {
     assert!(seen.iter().all(|&n| n == 1), "{seen:?}");
     let _ = Command::new("true");
 }
+
+/// Run every shard of `count` as its own process into `out`, then `wavestrike stats`.
+fn run_all_shards(out: &Path, count: u32) {
+    for index in 0..count {
+        let o = run_with_env(
+            out,
+            &[],
+            &[
+                "--threads",
+                "1",
+                "--shard-index",
+                &index.to_string(),
+                "--shard-count",
+                &count.to_string(),
+            ],
+        );
+        assert!(
+            o.status.success(),
+            "shard {index} of {count}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    common::run_stats(out);
+}
+
+#[test]
+fn every_output_and_every_mcap_message_is_independent_of_the_shard_count() {
+    // Regression: /scene's depth planes were sized from the members of each file, so a 3-shard
+    // run's planes differed from a 1-shard run's.
+    let dir = tempfile::tempdir().unwrap();
+    let reference = common::smoke_reference();
+    let scenes = common::compare::mcap_messages(reference)
+        .into_iter()
+        .filter(|((_, topic), _)| topic == "/scene")
+        .map(|(_, m)| m.len())
+        .sum::<usize>();
+    assert!(scenes > 0, "the smoke run writes /scene");
+    for count in [3, 16] {
+        let out = dir.path().join(format!("shards-{count}"));
+        run_all_shards(&out, count);
+        assert_eq!(
+            common::compare::mcap_files(&out).len(),
+            2 * count as usize,
+            "one file per case and shard"
+        );
+        common::assert_equals_smoke_reference(&out, &format!("{count} shards"));
+    }
+}
+
+#[test]
+fn a_resubmitted_array_task_joins_the_run_in_the_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    for k in ["0", "2"] {
+        let o = run_with_env(&out, &[], &["--shard-index", k, "--shard-count", "3"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let before = common::snapshot(&out);
+    // Refused, nothing changed: an explicit other count, the whole run, and an index beyond the
+    // run's count (whatever the array's size says).
+    let refused: &[ShardCase] = &[
+        (&[], &["--shard-index", "1", "--shard-count", "2"], "--shard-count 3"),
+        (&[], &[], "--shard-count 3"),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "4"),
+                ("SLURM_ARRAY_TASK_COUNT", "5"),
+            ],
+            &[],
+            "run of 3 shard(s)",
+        ),
+    ];
+    for (env, extra, needle) in refused {
+        let o = run_with_env(&out, env, extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{env:?} {extra:?}: {err}");
+        assert!(err.contains(needle), "{env:?} {extra:?}: {err}");
+        assert_eq!(common::snapshot(&out), before, "{env:?} {extra:?} changed files");
+    }
+    // `sbatch --array=1` reports an array of one task: it joins the run as shard 1 of 3 (and
+    // says so unless --quiet).
+    let o = common::bin()
+        .args(["run", smoke().to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .env("SLURM_ARRAY_TASK_ID", "1")
+        .env("SLURM_ARRAY_TASK_COUNT", "1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("joining the run of 3 shards"), "{err}");
+    let manifests: Vec<String> = std::fs::read_dir(out.join("manifests"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    let mut manifests = manifests;
+    manifests.sort();
+    assert_eq!(
+        manifests,
+        [
+            "shard-00000-of-00003.json",
+            "shard-00001-of-00003.json",
+            "shard-00002-of-00003.json"
+        ]
+    );
+    common::run_stats(&out);
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["complete"], true, "{m}");
+}
+
+#[test]
+fn a_one_based_array_index_out_of_range_says_how_to_shift_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = run_with_env(
+        &out,
+        &[
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("SLURM_ARRAY_TASK_ID: shard index = 3 is out of range")
+            && err.contains("WAVESTRIKE_SHARD_INDEX_BASE=1"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

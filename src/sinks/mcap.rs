@@ -343,16 +343,50 @@ impl<'a> Track<'a> {
     }
 }
 
+/// Half the side of the square depth planes, in deepest requested depths: the smoke and paper
+/// runs' drifts stay within twice the depth reached (docs/mcap.md).
+pub const DEPTH_PLANE_HALF_PER_DEEPEST_DEPTH: f64 = 2.0;
+/// Margin of the depth planes and half side of the sea-surface patch, in body lengths.
+pub const SCENE_MARGIN_BODY_LENGTHS: f64 = 5.0;
+/// Smallest half side of the depth planes (m), so shallow pipelines still show a readable plane.
+pub const MIN_DEPTH_PLANE_HALF_M: f64 = 25.0;
+/// Smallest half side of the sea-surface patch (m).
+pub const MIN_SURFACE_HALF_M: f64 = 10.0;
+
 /// Geometry shared by every scene update of a case.
-struct SceneGeometry {
-    body_length_m: f64,
-    body_diameter_m: f64,
-    cm_cv_offset_m: f64,
-    /// Half the side of the square depth planes (m): covers every recorded member's drift.
-    plane_half_m: f64,
+///
+/// A function of the pipeline alone (depths and body), never of the members a file holds, so a
+/// `/scene` message is the same whichever shard writes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneGeometry {
+    pub body_length_m: f64,
+    pub body_diameter_m: f64,
+    pub cm_cv_offset_m: f64,
+    /// Half the side of the square depth planes (m).
+    pub plane_half_m: f64,
     /// Half the side of the sea-surface patch (m).
-    surface_half_m: f64,
-    depths_m: Vec<f64>,
+    pub surface_half_m: f64,
+    pub depths_m: Vec<f64>,
+}
+
+impl SceneGeometry {
+    /// Depth planes of half side max(2 H_max + 5 L, 25 m) and a surface patch of half side
+    /// max(5 L, 10 m), for the deepest requested depth H_max and the body length L.
+    pub fn of_pipeline(pl: &Pipeline) -> SceneGeometry {
+        let b = &pl.body;
+        let depths_m = pl.depths_m().to_vec();
+        let deepest_m = depths_m.iter().copied().fold(0.0_f64, f64::max);
+        let margin_m = SCENE_MARGIN_BODY_LENGTHS * b.length_m;
+        SceneGeometry {
+            body_length_m: b.length_m,
+            body_diameter_m: b.diameter_m,
+            cm_cv_offset_m: b.cm_cv_offset_m,
+            plane_half_m: (DEPTH_PLANE_HALF_PER_DEEPEST_DEPTH * deepest_m + margin_m)
+                .max(MIN_DEPTH_PLANE_HALF_M),
+            surface_half_m: margin_m.max(MIN_SURFACE_HALF_M),
+            depths_m,
+        }
+    }
 }
 
 fn color(r: f64, g: f64, b: f64, a: f64) -> Option<fg::Color> {
@@ -840,20 +874,7 @@ pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, 
     let info = run_info(input, &tracks);
     out.put(ch.run, SIM_EPOCH_UNIX_NS, &info)?;
 
-    let b = &pl.body;
-    let max_extent = tracks
-        .iter()
-        .flat_map(|t| t.samples.iter())
-        .map(|(_, y)| y[0].abs().max(y[1].abs()))
-        .fold(0.0_f64, f64::max);
-    let geo = SceneGeometry {
-        body_length_m: b.length_m,
-        body_diameter_m: b.diameter_m,
-        cm_cv_offset_m: b.cm_cv_offset_m,
-        plane_half_m: (max_extent + 5.0 * b.length_m).max(25.0),
-        surface_half_m: (5.0 * b.length_m).max(10.0),
-        depths_m: pl.depths_m().to_vec(),
-    };
+    let geo = SceneGeometry::of_pipeline(pl);
     let water = pl.file.model.water_velocity_mps;
     let depths = pl.depths_m();
     let log_name = format!("wavestrike/{case_name}");

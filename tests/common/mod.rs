@@ -2,6 +2,8 @@
 //! libraries (installed on first use by tests/clients/setup.sh into .venv-tests and node_modules).
 #![allow(dead_code)]
 
+pub mod compare;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -111,4 +113,42 @@ pub fn snapshot(root: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let mut out = std::collections::BTreeMap::new();
     walk(root, root, &mut out);
     out
+}
+
+/// The smoke pipeline shipped in `pipelines/`.
+pub fn smoke_pipeline() -> PathBuf {
+    root().join("pipelines/smoke.toml")
+}
+
+/// A single-process run of the smoke pipeline (every output on), made once per test binary in
+/// the target's scratch directory: the reference the sharded and scheduled runs must equal.
+pub fn smoke_reference() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("smoke-reference-{}", env!("CARGO_CRATE_NAME")));
+        let _ = std::fs::remove_dir_all(&dir);
+        run_pipeline(&smoke_pipeline(), &dir, &["--threads", "1"]);
+        dir
+    })
+}
+
+/// Run `wavestrike stats OUT` and assert success.
+pub fn run_stats(out: &Path) {
+    let o = wavestrike(&["stats", out.to_str().unwrap(), "--threads", "1"]);
+    assert!(
+        o.status.success(),
+        "wavestrike stats {}: {}",
+        out.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// `out` holds exactly what the single-process smoke run holds: products byte for byte, the same
+/// Parquet rows and the same MCAP messages per topic.
+pub fn assert_equals_smoke_reference(out: &Path, what: &str) {
+    let reference = smoke_reference();
+    compare::assert_same_products_and_rows(reference, out, what);
+    let n = compare::assert_same_mcap_messages(reference, out, what);
+    assert!(n > 0);
 }

@@ -6,7 +6,10 @@
 #
 # Each pod runs one shard: the index comes from JOB_COMPLETION_INDEX (set by Kubernetes for
 # completionMode: Indexed); the count is passed explicitly and must equal `completions`.
-# All pods write into one ReadWriteMany volume; each writes only its own files.
+# All pods write into one ReadWriteMany volume; each writes only its own files. The image must
+# have `wavestrike` on its PATH. A failed index is retried by Kubernetes (backoffLimitPerIndex);
+# a retried index skips itself if its shard completed. tests/deploy.rs runs these exact command
+# lines as local processes, with JOB_COMPLETION_INDEX = 0 .. completions-1, then the stats Job.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -28,6 +31,7 @@ spec:
       containers:
         - name: wavestrike
           image: registry.example.org/wavestrike:0.1.0
+          command: ["wavestrike"]
           args:
             - run
             - /config/pipeline.toml
@@ -78,6 +82,7 @@ spec:
       containers:
         - name: stats
           image: registry.example.org/wavestrike:0.1.0
+          command: ["wavestrike"]
           args: ["stats", "/data/run", "--threads", "1"]
           resources:
             requests:

@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Final step after all array tasks: statistics, summary.json, report and figures from the drift
-# samples of every shard (no physics is rerun).
+# samples of every shard (no physics is rerun). deploy/slurm/submit.sh submits it after the array
+# with --dependency=afterok:<array job> --kill-on-invalid-dep=yes; by hand:
 #
-#   sbatch --dependency=afterok:<array job id> deploy/slurm/wavestrike-stats.sh OUT
+#   sbatch --dependency=afterok:<array job id> --kill-on-invalid-dep=yes deploy/slurm/wavestrike-stats.sh OUT
+#
+# The binary is WAVESTRIKE_BIN if set, else `wavestrike` on PATH.
 #SBATCH --job-name=wavestrike-stats
-#SBATCH --cpus-per-task=1
-#SBATCH --mem=2G
 #SBATCH --time=00:15:00
 #SBATCH --output=wavestrike-stats-%j.log
 set -euo pipefail

@@ -343,8 +343,8 @@ impl<'a> Track<'a> {
     }
 }
 
-/// Half the side of the square depth planes, in deepest requested depths: the smoke and paper
-/// runs' drifts stay within twice the depth reached (docs/mcap.md).
+/// Half the side of the square depth planes, in deepest requested depths (docs/mcap.md): the
+/// smoke run's drifts (up to 171 m at 91.4 m) stay within twice the deepest depth.
 pub const DEPTH_PLANE_HALF_PER_DEEPEST_DEPTH: f64 = 2.0;
 /// Margin of the depth planes and half side of the sea-surface patch, in body lengths.
 pub const SCENE_MARGIN_BODY_LENGTHS: f64 = 5.0;

@@ -222,26 +222,30 @@ pub fn resolve_shard_request(
     env: impl Fn(&str) -> Option<String>,
 ) -> Result<ShardRequest, ShardError> {
     // The first variable of `names` that is set: (how messages name it, its name, its value).
-    let from_env = |names: &[&'static str]| -> Result<Option<(String, &'static str, u32)>, ShardError> {
-        for &n in names {
-            if let Some(v) = env(n) {
-                let parsed: u32 = v.trim().parse().map_err(|_| {
+    let from_env =
+        |names: &[&'static str]| -> Result<Option<(String, &'static str, u32)>, ShardError> {
+            for &n in names {
+                if let Some(v) = env(n) {
+                    let parsed: u32 = v.trim().parse().map_err(|_| {
                     ShardError(format!(
                         "environment variable {n} = `{v}` is out of range: allowed a whole number in [0, 4294967295]"
                     ))
                 })?;
-                return Ok(Some((format!("environment variable {n}"), n, parsed)));
+                    return Ok(Some((format!("environment variable {n}"), n, parsed)));
+                }
             }
-        }
-        Ok(None)
-    };
+            Ok(None)
+        };
     let index_flag = index.is_some();
     let index = match index {
         Some(i) => Some(("--shard-index".to_string(), i)),
         None => from_env(SHARD_INDEX_ENV)?.map(|(src, _, i)| (src, i)),
     };
     let (count, count_source) = match count {
-        Some(c) => (Some(("--shard-count".to_string(), c)), ShardCountSource::Flag),
+        Some(c) => (
+            Some(("--shard-count".to_string(), c)),
+            ShardCountSource::Flag,
+        ),
         None => match from_env(SHARD_COUNT_ENV)? {
             Some((src, name, c)) => (
                 Some((src, c)),

@@ -9,8 +9,8 @@ use anyhow::Context;
 use clap::Parser;
 
 use wavestrike::cli::{
-    resolve_shard_request, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs, EXIT_BAD_INPUT,
-    EXIT_RUNTIME,
+    resolve_shard_request, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs,
+    EXIT_BAD_INPUT, EXIT_RUNTIME,
 };
 use wavestrike::config::{ConfigError, Pipeline};
 use wavestrike::integrate::Method;

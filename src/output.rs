@@ -139,11 +139,15 @@ pub fn recorded_shard_counts(
 ) -> Result<std::collections::BTreeMap<u32, String>, OutputError> {
     let mut counts = std::collections::BTreeMap::new();
     let places: [(&str, fn(&str) -> Option<&str>); 4] = [
-        (MANIFEST_DIR, |n| n.strip_prefix("shard-")?.strip_suffix(".json")),
+        (MANIFEST_DIR, |n| {
+            n.strip_prefix("shard-")?.strip_suffix(".json")
+        }),
         (parquet::DRIFT_DATASET, |n| n.strip_prefix("shard=")),
         (parquet::MEMBERS_DATASET, |n| n.strip_prefix("shard=")),
         (crate::sinks::mcap::DIR, |n| {
-            n.strip_suffix(".mcap")?.rsplit_once(".shard-").map(|(_, l)| l)
+            n.strip_suffix(".mcap")?
+                .rsplit_once(".shard-")
+                .map(|(_, l)| l)
         }),
     ];
     for (dir, label_of) in places {

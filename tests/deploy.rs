@@ -102,7 +102,11 @@ fn array_task(out: &Path, task_id: u32, env: &[(&str, &str)]) -> std::process::O
         .env("WAVESTRIKE_BIN", env!("CARGO_BIN_EXE_wavestrike"))
         .env("SLURM_ARRAY_TASK_ID", task_id.to_string())
         .env("SLURM_CPUS_PER_TASK", "1");
-    for var in ["WAVESTRIKE_SHARD_COUNT", "WAVESTRIKE_SHARD_INDEX_BASE", "SLURM_ARRAY_TASK_COUNT"] {
+    for var in [
+        "WAVESTRIKE_SHARD_COUNT",
+        "WAVESTRIKE_SHARD_INDEX_BASE",
+        "SLURM_ARRAY_TASK_COUNT",
+    ] {
         c.env_remove(var);
     }
     c.envs(env.iter().copied());
@@ -124,7 +128,11 @@ fn a_one_based_slurm_array_runs_every_shard_and_equals_a_single_run() {
                 ("WAVESTRIKE_SHARD_INDEX_BASE", "1"),
             ],
         );
-        assert!(o.status.success(), "task {task}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "task {task}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert!(out
             .join(format!("manifests/shard-0000{}-of-00003.json", task - 1))
             .is_file());
@@ -184,12 +192,19 @@ fn submit_sh_submits_the_array_and_the_stats_job_and_refuses_bad_arguments() {
     ] {
         let o = submit(args);
         assert_eq!(o.status.code(), Some(2), "{args:?}");
-        assert!(String::from_utf8_lossy(&o.stderr).contains(needle), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains(needle),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert!(!calls.exists(), "{args:?}: sbatch was called");
     }
     let o = submit(&["--shards", "3", "--cpus", "2", "--", "--partition=batch"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(String::from_utf8_lossy(&o.stdout), "array_job=101\nstats_job=102\n");
+    assert_eq!(
+        String::from_utf8_lossy(&o.stdout),
+        "array_job=101\nstats_job=102\n"
+    );
     let recorded = std::fs::read_to_string(&calls).unwrap();
     let lines: Vec<&str> = recorded.lines().collect();
     assert_eq!(lines.len(), 2, "{recorded}");
@@ -248,20 +263,23 @@ fn run_container(job: &serde_json::Value, mounts: &[(&str, &Path)], env: &[(&str
         .chain(container["args"].as_array().unwrap())
         .map(|w| {
             let w = w.as_str().expect("string arguments").to_string();
-            mounts.iter().fold(w, |w, (mount, local)| {
-                match w.strip_prefix(mount) {
+            mounts
+                .iter()
+                .fold(w, |w, (mount, local)| match w.strip_prefix(mount) {
                     Some(rest) if rest.is_empty() || rest.starts_with('/') => {
                         format!("{}{rest}", local.display())
                     }
                     _ => w,
-                }
-            })
+                })
         })
         .collect();
     assert_eq!(words[0], "wavestrike");
     for m in container["volumeMounts"].as_array().unwrap() {
         let path = m["mountPath"].as_str().unwrap();
-        assert!(mounts.iter().any(|(p, _)| *p == path), "unmapped mount {path}");
+        assert!(
+            mounts.iter().any(|(p, _)| *p == path),
+            "unmapped mount {path}"
+        );
     }
     let o = Command::new(env!("CARGO_BIN_EXE_wavestrike"))
         .args(&words[1..])
@@ -292,7 +310,11 @@ fn kubernetes_command_lines_as_local_processes_equal_a_single_run() {
     std::fs::copy(common::smoke_pipeline(), config.join("pipeline.toml")).unwrap();
     let mounts = [("/data", data.as_path()), ("/config", config.as_path())];
     for index in 0..completions {
-        run_container(shards, &mounts, &[("JOB_COMPLETION_INDEX", index.to_string())]);
+        run_container(
+            shards,
+            &mounts,
+            &[("JOB_COMPLETION_INDEX", index.to_string())],
+        );
     }
     run_container(stats, &mounts, &[]);
     let out = data.join("run");

@@ -85,7 +85,11 @@ fn rerun_converts_and_verifies_every_mcap_file_with_every_channel_decoded() {
     };
     assert_eq!(files.len(), 2, "{files:?}");
     for mcap_path in &files {
-        let name = mcap_path.file_name().unwrap().to_string_lossy().into_owned();
+        let name = mcap_path
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned();
         let rrd = home.path().join(format!("{name}.rrd"));
         rerun(
             home.path(),
@@ -130,13 +134,25 @@ fn rerun_converts_and_verifies_every_mcap_file_with_every_channel_decoded() {
             // Data chunks of the topic's entity (not the McapChannel/McapSchema description).
             let data: Vec<&ChunkLine> = chunks
                 .iter()
-                .filter(|c| &c.entity == topic && !c.columns.iter().any(|x| x.starts_with("McapChannel:")))
+                .filter(|c| {
+                    &c.entity == topic && !c.columns.iter().any(|x| x.starts_with("McapChannel:"))
+                })
                 .collect();
             let rows: u64 = data.iter().map(|c| c.rows).sum();
-            assert_eq!(rows, *count, "{name}: {topic}: rows in Rerun vs the summary's count");
-            let columns: Vec<&str> = data.iter().flat_map(|c| c.columns.iter().map(String::as_str)).collect();
+            assert_eq!(
+                rows, *count,
+                "{name}: {topic}: rows in Rerun vs the summary's count"
+            );
+            let columns: Vec<&str> = data
+                .iter()
+                .flat_map(|c| c.columns.iter().map(String::as_str))
+                .collect();
             let wanted: &[&str] = match topic.as_str() {
-                "/tf" => &["Transform3D:translation", "Transform3D:quaternion", "Transform3D:child_frame"],
+                "/tf" => &[
+                    "Transform3D:translation",
+                    "Transform3D:quaternion",
+                    "Transform3D:child_frame",
+                ],
                 "/events" => &["TextLog:text", "TextLog:level"],
                 _ => &[],
             };
@@ -146,16 +162,27 @@ fn rerun_converts_and_verifies_every_mcap_file_with_every_channel_decoded() {
             } else {
                 wanted.iter().all(|w| columns.contains(w))
             };
-            assert!(ok, "{name}: {topic} ({schema}) not decoded: columns {columns:?}");
+            assert!(
+                ok,
+                "{name}: {topic} ({schema}) not decoded: columns {columns:?}"
+            );
             if wanted.is_empty() {
                 // Decoded into the schema's fields, not kept as bytes.
                 let detail = rerun(
                     home.path(),
-                    &["rrd", "print", "-vv", "--entity", topic, rrd.to_str().unwrap()],
+                    &[
+                        "rrd",
+                        "print",
+                        "-vv",
+                        "--entity",
+                        topic,
+                        rrd.to_str().unwrap(),
+                    ],
                 );
                 let detail = String::from_utf8_lossy(&detail.stdout);
                 assert!(
-                    detail.contains("type: List(Struct(") && detail.contains("\"timestamp\": Struct("),
+                    detail.contains("type: List(Struct(")
+                        && detail.contains("\"timestamp\": Struct("),
                     "{name}: {topic}: no decoded struct column"
                 );
             }
@@ -164,7 +191,14 @@ fn rerun_converts_and_verifies_every_mcap_file_with_every_channel_decoded() {
         // /tf: Transform3D per member, one per recorded sample.
         let tf = rerun(
             home.path(),
-            &["rrd", "print", "-vvv", "--entity", "/tf", rrd.to_str().unwrap()],
+            &[
+                "rrd",
+                "print",
+                "-vvv",
+                "--entity",
+                "/tf",
+                rrd.to_str().unwrap(),
+            ],
         );
         let tf = String::from_utf8_lossy(&tf.stdout);
         let mut per_member: BTreeMap<String, u64> = BTreeMap::new();
@@ -173,6 +207,9 @@ fn rerun_converts_and_verifies_every_mcap_file_with_every_channel_decoded() {
             assert!(cell[digits.len()..].starts_with(']'), "{cell:.40}");
             *per_member.entry(format!("member_{digits}")).or_default() += 1;
         }
-        assert_eq!(per_member, samples_by_member, "{name}: /tf transforms per member");
+        assert_eq!(
+            per_member, samples_by_member,
+            "{name}: /tf transforms per member"
+        );
     }
 }

@@ -273,7 +273,11 @@ fn a_resubmitted_array_task_joins_the_run_in_the_directory() {
     // Refused, nothing changed: an explicit other count, the whole run, and an index beyond the
     // run's count (whatever the array's size says).
     let refused: &[ShardCase] = &[
-        (&[], &["--shard-index", "1", "--shard-count", "2"], "--shard-count 3"),
+        (
+            &[],
+            &["--shard-index", "1", "--shard-count", "2"],
+            "--shard-count 3",
+        ),
         (&[], &[], "--shard-count 3"),
         (
             &[
@@ -289,12 +293,21 @@ fn a_resubmitted_array_task_joins_the_run_in_the_directory() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{env:?} {extra:?}: {err}");
         assert!(err.contains(needle), "{env:?} {extra:?}: {err}");
-        assert_eq!(common::snapshot(&out), before, "{env:?} {extra:?} changed files");
+        assert_eq!(
+            common::snapshot(&out),
+            before,
+            "{env:?} {extra:?} changed files"
+        );
     }
     // `sbatch --array=1` reports an array of one task: it joins the run as shard 1 of 3 (and
     // says so unless --quiet).
     let o = common::bin()
-        .args(["run", smoke().to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args([
+            "run",
+            smoke().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .env("SLURM_ARRAY_TASK_ID", "1")
         .env("SLURM_ARRAY_TASK_COUNT", "1")
         .output()

@@ -43,8 +43,14 @@ fn array_jobs_on_a_real_slurm_equal_a_single_process_run_and_a_killed_task_is_re
         "Slurm cannot be set up on this machine; set WAVESTRIKE_SKIP_SLURM=1 to skip this test.\n{log}"
     );
     assert!(o.status.success(), "tests/slurm/run.sh failed:\n{log}");
-    assert!(log.contains("killed wavestrike"), "shard 1 was not killed:\n{log}");
-    for (dir, what) in [("clean", "3 Slurm array tasks"), ("retry", "killed and retried")] {
+    assert!(
+        log.contains("killed wavestrike"),
+        "shard 1 was not killed:\n{log}"
+    );
+    for (dir, what) in [
+        ("clean", "3 Slurm array tasks"),
+        ("retry", "killed and retried"),
+    ] {
         let out = work.path().join(dir);
         assert!(reference.is_dir());
         common::assert_equals_smoke_reference(&out, what);

@@ -72,12 +72,13 @@ pub fn dataset_rows(out: &Path, dataset: &str) -> (Vec<String>, Vec<Vec<Cell>>) 
     sorted_rows(&batches)
 }
 
-
 /// Every file under `dir` (relative path → bytes), hidden temporaries left out.
 fn files_under(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     super::snapshot(dir)
         .into_iter()
-        .filter(|(name, _)| !name.ends_with('/') && !name.rsplit('/').next().unwrap().starts_with('.'))
+        .filter(|(name, _)| {
+            !name.ends_with('/') && !name.rsplit('/').next().unwrap().starts_with('.')
+        })
         .collect()
 }
 
@@ -106,7 +107,10 @@ pub fn assert_same_products_and_rows(want: &Path, got: &Path, what: &str) {
         let (names_a, rows_a) = dataset_rows(want, dataset);
         let (names_b, rows_b) = dataset_rows(got, dataset);
         assert_eq!(names_a, names_b, "{what}: {dataset} columns");
-        assert!(!rows_a.is_empty(), "{dataset} of the reference run is empty");
+        assert!(
+            !rows_a.is_empty(),
+            "{dataset} of the reference run is empty"
+        );
         assert_eq!(rows_a.len(), rows_b.len(), "{what}: {dataset} row counts");
         for (i, (a, b)) in rows_a.iter().zip(&rows_b).enumerate() {
             assert_eq!(a, b, "{what}: {dataset}: sorted row {i} differs");
@@ -182,7 +186,11 @@ pub fn run_info_by_case(out: &Path) -> BTreeMap<String, (Vec<RunInfo>, Vec<Vec<u
 pub fn assert_same_mcap_messages(want: &Path, got: &Path, what: &str) -> usize {
     let a = mcap_messages(want);
     let b = mcap_messages(got);
-    assert!(a.keys().any(|(_, t)| t == "/scene"), "no /scene messages in {}", want.display());
+    assert!(
+        a.keys().any(|(_, t)| t == "/scene"),
+        "no /scene messages in {}",
+        want.display()
+    );
     assert_eq!(
         a.keys().collect::<Vec<_>>(),
         b.keys().collect::<Vec<_>>(),
@@ -191,7 +199,11 @@ pub fn assert_same_mcap_messages(want: &Path, got: &Path, what: &str) -> usize {
     let mut n = 0;
     for (key, messages) in &a {
         let other = &b[key];
-        assert_eq!(messages.len(), other.len(), "{what}: {key:?}: message counts");
+        assert_eq!(
+            messages.len(),
+            other.len(),
+            "{what}: {key:?}: message counts"
+        );
         let first_difference = messages.iter().zip(other).position(|(x, y)| x != y);
         assert!(
             first_difference.is_none(),
@@ -205,7 +217,10 @@ pub fn assert_same_mcap_messages(want: &Path, got: &Path, what: &str) -> usize {
     for (case, (infos, members)) in &ra {
         let (infos_b, members_b) = &rb[case];
         assert_eq!(infos.len(), 1, "{case}: /run of the reference run");
-        assert_eq!(infos_b, infos, "{what}: {case}: /run differs beyond shard and members");
+        assert_eq!(
+            infos_b, infos,
+            "{what}: {case}: /run differs beyond shard and members"
+        );
         assert!(members_b == members, "{what}: {case}: /run members differ");
     }
     n

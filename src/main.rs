@@ -9,8 +9,8 @@ use anyhow::Context;
 use clap::Parser;
 
 use wavestrike::cli::{
-    resolve_shard, ClearanceArgs, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs,
-    VerifyArgs, EXIT_BAD_INPUT, EXIT_BUSY, EXIT_RUNTIME,
+    resolve_shard_request, ClearanceArgs, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs,
+    ValidateArgs, VerifyArgs, EXIT_BAD_INPUT, EXIT_BUSY, EXIT_RUNTIME,
 };
 use wavestrike::config::{ConfigError, Pipeline};
 use wavestrike::integrate::Method;
@@ -33,7 +33,9 @@ struct Busy(String);
 fn classify(e: output::OutputError) -> anyhow::Error {
     use output::OutputError as E;
     match e {
-        E::Conflict(_) | E::Foreign { .. } | E::NotOutputDir(_) => BadInput(e.to_string()).into(),
+        E::Conflict(_) | E::Foreign { .. } | E::NotOutputDir(_) | E::BadShard(_) => {
+            BadInput(e.to_string()).into()
+        }
         E::Busy { .. } => Busy(e.to_string()).into(),
         other => other.into(),
     }
@@ -54,7 +56,7 @@ fn load_pipeline(path: Option<&PathBuf>) -> anyhow::Result<Pipeline> {
 
 fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
     let pipeline = load_pipeline(args.pipeline.as_ref())?;
-    let shard = resolve_shard(args.shard_index, args.shard_count, |n| {
+    let request = resolve_shard_request(args.shard_index, args.shard_count, |n| {
         std::env::var(n).ok()
     })
     .map_err(|e| BadInput(e.to_string()))?;
@@ -62,6 +64,11 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(pipeline.name()));
+    let decision = output::join_run_shape(&out, &pipeline, &request).map_err(classify)?;
+    if let (Some(note), false) = (&decision.note, args.quiet) {
+        eprintln!("{note}");
+    }
+    let shard = decision.shard;
     let guard = prepare_out(&out, &pipeline, shard, args.force)?;
     if !args.quiet {
         print_notes(&guard.notes);

@@ -198,26 +198,23 @@ fn main() -> anyhow::Result<()> {
                 problem.values(&x0)[i]
             );
             println!("| value | J | median | max |\n|---|---|---|---|");
-            for step in 0..=8 {
-                let mut x = x0.clone();
-                x[i] = step as f64 / 8.0;
-                let (e, _) = problem.evaluate(&x, intervals)?;
+            let row = |x: &[f64], label: String| -> anyhow::Result<()> {
+                let (e, _) = problem.evaluate(x, intervals)?;
                 println!(
-                    "| {:.4} | {:.4} | ×{:.3} | ×{:.3} |",
-                    problem.values(&x)[i],
+                    "| {label} | {:.4} | ×{:.3} | ×{:.3} |",
                     e.objective,
                     e.median.exp(),
                     e.max.exp()
                 );
+                Ok(())
+            };
+            for step in 0..=8 {
+                let mut x = x0.clone();
+                x[i] = step as f64 / 8.0;
+                row(&x, format!("{:.4}", problem.values(&x)[i]))?;
             }
-            let (e, _) = problem.evaluate(&x0, intervals)?;
-            println!(
-                "| **{:.4}** (preset) | {:.4} | ×{:.3} | ×{:.3} |\n",
-                problem.values(&x0)[i],
-                e.objective,
-                e.median.exp(),
-                e.max.exp()
-            );
+            row(&x0, format!("**{:.4}** (preset)", problem.values(&x0)[i]))?;
+            println!();
         }
     }
     Ok(())

@@ -43,6 +43,9 @@ pub enum Command {
     /// Check every file of an output directory against its manifests (sizes and SHA-256); exit 1
     /// on any mismatch, naming the file and its shard.
     Verify(VerifyArgs),
+    /// List every run under ROOT (complete, partial, damaged or running) and write
+    /// ROOT/catalog.parquet: one row per (run, case, depth).
+    Catalog(CatalogArgs),
     /// Fit the model's unpublished knobs to a reference table of drift quantiles.
     Calibrate(crate::calibrate_cli::CalibrateArgs),
     /// P(r <= R) at a depth and the deepest depth cleared, for a body, impact speed and wind,
@@ -102,9 +105,19 @@ pub fn shard_index(s: &str) -> Result<u32, String> {
 pub struct RunArgs {
     /// Pipeline TOML (default: the embedded pipelines/wave-effect-paper-physical.toml).
     pub pipeline: Option<PathBuf>,
-    /// Output directory (default: out/<pipeline name>).
-    #[arg(long)]
+    /// Output directory (default: out/<pipeline name>, or ROOT/<pipeline name>/<run id> with
+    /// --root).
+    #[arg(long, conflicts_with = "root")]
     pub out: Option<PathBuf>,
+    /// Dataset root holding many runs: write into ROOT/<pipeline name>/<run id>/ (see
+    /// `wavestrike catalog ROOT`).
+    #[arg(long, value_name = "ROOT")]
+    pub root: Option<PathBuf>,
+    /// The run's id, written into every output (default: the pipeline's `run_id`, else derived
+    /// from its name, hash and seed; a shard joining a run adopts the run's). Nightly:
+    /// --run-id $(date +%F).
+    #[arg(long, value_name = "ID", value_parser = crate::run_id::parse_run_id)]
+    pub run_id: Option<String>,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, value_parser = thread_count)]
     pub threads: Option<usize>,
@@ -198,6 +211,15 @@ pub struct StatsArgs {
     /// Output directory of a run (one shard or all).
     pub out: PathBuf,
     /// Worker threads for rebuilding the outputs (default: all cores). Results do not depend on it.
+    #[arg(long, value_parser = thread_count)]
+    pub threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+pub struct CatalogArgs {
+    /// Dataset root: every directory under it holding a run (`.wavestrike/`) is listed.
+    pub root: PathBuf,
+    /// Worker threads for verifying the runs' files (default: all cores).
     #[arg(long, value_parser = thread_count)]
     pub threads: Option<usize>,
 }

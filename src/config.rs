@@ -282,6 +282,11 @@ pub struct PipelineFile {
     /// Seed of every random stream (Monte Carlo slopes, bootstrap).
     #[serde(default)]
     pub seed: u64,
+    /// Identity of the run, written into every output (`run` column, summary, manifests, MCAP
+    /// metadata). `wavestrike run --run-id` overrides it; absent, it is derived from the name,
+    /// the pipeline's hash and the seed (`crate::run_id`), so identical runs stay identical.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
     /// Requested depths H (m), strictly increasing. A sweep may give them as
     /// `[sweep] depths_m` instead; after validation this holds the depths of the run.
     #[serde(default)]
@@ -551,6 +556,9 @@ impl Pipeline {
     ) -> Result<Pipeline, ConfigError> {
         let c = Checker { file: source_name };
         check_name(&c, "name", &file.name, "the output directory out/<name>")?;
+        if let Some(id) = &file.run_id {
+            check_name(&c, "run_id", id, "the run directory ROOT/<name>/<run_id>")?;
+        }
         // A sweep supplies the cases (and maybe the depths) in place of `[[cases]]`.
         let expanded = match &file.sweep {
             None => None,

@@ -7,6 +7,7 @@
 pub mod body;
 pub mod calibrate;
 pub mod calibrate_cli;
+pub mod catalog;
 pub mod clearance_cli;
 pub mod cli;
 pub mod config;
@@ -17,6 +18,7 @@ pub mod model;
 pub mod output;
 pub mod pipeline;
 pub mod report;
+pub mod run_id;
 pub mod sea_state;
 pub mod sinks;
 pub mod slicing;

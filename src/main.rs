@@ -9,8 +9,8 @@ use anyhow::Context;
 use clap::Parser;
 
 use wavestrike::cli::{
-    resolve_shard_request, ClearanceArgs, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs,
-    ValidateArgs, VerifyArgs, EXIT_BAD_INPUT, EXIT_BUSY, EXIT_RUNTIME,
+    resolve_shard_request, CatalogArgs, ClearanceArgs, Cli, Command, RunArgs, StatsArgs,
+    TrajectoryArgs, ValidateArgs, VerifyArgs, EXIT_BAD_INPUT, EXIT_BUSY, EXIT_RUNTIME,
 };
 use wavestrike::config::{ConfigError, Pipeline};
 use wavestrike::integrate::Method;
@@ -55,21 +55,29 @@ fn load_pipeline(path: Option<&PathBuf>) -> anyhow::Result<Pipeline> {
 }
 
 fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
-    let pipeline = load_pipeline(args.pipeline.as_ref())?;
+    let mut pipeline = load_pipeline(args.pipeline.as_ref())?;
+    if let Some(id) = &args.run_id {
+        pipeline.file.run_id = Some(id.clone());
+    }
     let request = resolve_shard_request(args.shard_index, args.shard_count, |n| {
         std::env::var(n).ok()
     })
     .map_err(|e| BadInput(e.to_string()))?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("out").join(pipeline.name()));
+    let out = match (&args.out, &args.root) {
+        (Some(out), _) => out.clone(),
+        (None, Some(root)) => root
+            .join(pipeline.name())
+            .join(wavestrike::run_id::run_id(&pipeline)),
+        (None, None) => PathBuf::from("out").join(pipeline.name()),
+    };
     let decision = output::join_run_shape(&out, &pipeline, &request).map_err(classify)?;
     if let (Some(note), false) = (&decision.note, args.quiet) {
         eprintln!("{note}");
     }
     let shard = decision.shard;
     let guard = prepare_out(&out, &pipeline, shard, args.force)?;
+    // A shard joining or resuming a run carries the run's id (recorded in OUT).
+    pipeline.file.run_id = Some(guard.run_id.clone());
     if !args.quiet {
         print_notes(&guard.notes);
     }
@@ -230,6 +238,20 @@ fn cmd_verify(args: VerifyArgs) -> anyhow::Result<()> {
     }
 }
 
+fn cmd_catalog(args: CatalogArgs) -> anyhow::Result<()> {
+    let pool = pipeline::thread_pool(args.threads).context("starting the worker threads")?;
+    let report = pool
+        .install(|| wavestrike::catalog::write_catalog(&args.root))
+        .map_err(|e| match e {
+            wavestrike::catalog::CatalogError::BadRoot(m) => BadInput(m).into(),
+            other => anyhow::Error::from(other),
+        })
+        .with_context(|| format!("cataloguing {}", args.root.display()))?;
+    print_stdout(&report.table)?;
+    eprintln!("{}", report.footer);
+    Ok(())
+}
+
 fn cmd_validate(args: ValidateArgs) -> anyhow::Result<()> {
     let p = load_pipeline(Some(&args.pipeline))?;
     println!(
@@ -258,6 +280,7 @@ fn main() -> ExitCode {
         Command::Stats(a) => cmd_stats(a),
         Command::Validate(a) => cmd_validate(a),
         Command::Verify(a) => cmd_verify(a),
+        Command::Catalog(a) => cmd_catalog(a),
         Command::Clearance(a) => cmd_clearance(a),
         Command::Calibrate(a) => match wavestrike::calibrate_cli::run(&a) {
             Ok(text) => print_stdout(&text),

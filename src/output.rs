@@ -111,6 +111,8 @@ pub fn shard_label(shard: Shard) -> String {
 pub struct OutputDir {
     pub root: PathBuf,
     pub shard: Shard,
+    /// The run's id (recorded in `.wavestrike/run-id`): every output of this run carries it.
+    pub run_id: String,
     /// This shard's manifest exists for the same pipeline and every file it records is intact:
     /// nothing to do.
     pub already_complete: bool,
@@ -152,14 +154,26 @@ impl OutputDir {
                 pipeline.source_name
             )));
         }
+        // Another pipeline's run id is not this run's: only a run of this pipeline is joined.
+        let claim = if other_pipeline {
+            crate::run_id::Claim {
+                id: crate::run_id::run_id(pipeline),
+                replaces: crate::run_id::recorded(root).ok().flatten(),
+            }
+        } else {
+            crate::run_id::claim(root, pipeline, force)?
+        };
+        let replace = other_pipeline || claim.replaces.is_some();
         fs::create_dir_all(root).map_err(|e| SinkError::io(root, e))?;
         create_marker(root)?;
         let mut notes = Vec::new();
         let what = format!("shard {}", shard_text(shard));
         let lock = lock_for_writing(root, &shard_lock_name(shard), &what, &mut notes)?;
-        // Another pipeline's results go only when this directory is wavestrike's; in a foreign
-        // directory passed with --force nothing but the files this run writes is replaced.
-        if other_pipeline && owned {
+        crate::run_id::write_record(root, &claim.id, replace)?;
+        // Another pipeline's (or run's) results go only when this directory is wavestrike's; in
+        // a foreign directory passed with --force nothing but the files this run writes is
+        // replaced.
+        if replace && owned {
             for entry in OWNED_ENTRIES {
                 let p = root.join(entry);
                 if p.is_dir() {
@@ -174,7 +188,7 @@ impl OutputDir {
         }
         let mut already_complete = false;
         if !force && shard_manifest_path(root, shard).exists() {
-            match check_shard(root, pipeline.hash().as_str(), shard, false) {
+            match check_shard(root, pipeline.hash().as_str(), &claim.id, shard, false) {
                 Ok(_) => {
                     already_complete = true;
                     if let Some(why) = merged_manifest_problem(root, pipeline)? {
@@ -192,6 +206,7 @@ impl OutputDir {
         Ok(OutputDir {
             root: root.to_path_buf(),
             shard,
+            run_id: claim.id,
             already_complete,
             notes,
             _lock: Some(Arc::new(lock)),
@@ -438,6 +453,9 @@ pub struct FailedMember {
 /// One shard's record (also the whole run's, with count 1).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ShardManifest {
+    /// The run's id (`crate::run_id`).
+    #[serde(default)]
+    pub run_id: String,
     pub pipeline: String,
     pub pipeline_sha256: String,
     pub seed: u64,
@@ -470,6 +488,9 @@ pub struct ShardManifest {
 /// `manifest.json`: the merged view of every completed shard.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Manifest {
+    /// The run's id (`crate::run_id`).
+    #[serde(default)]
+    pub run_id: String,
     pub pipeline: String,
     pub pipeline_sha256: String,
     pub seed: u64,
@@ -489,6 +510,9 @@ pub struct Manifest {
 /// same drift files give the same bytes.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct StatsManifest {
+    /// The run's id (`crate::run_id`).
+    #[serde(default)]
+    pub run_id: String,
     pub pipeline: String,
     pub pipeline_sha256: String,
     pub crate_version: String,
@@ -537,6 +561,7 @@ pub fn is_whole_run_product(rel: &str) -> bool {
 pub fn check_shard(
     root: &Path,
     pipeline_sha256: &str,
+    run_id: &str,
     shard: Shard,
     shard_files_only: bool,
 ) -> Result<ShardManifest, Vec<String>> {
@@ -547,6 +572,12 @@ pub fn check_shard(
         problems.push(format!(
             "{rel} records another pipeline (sha256 {}, {PIPELINE_FILE} has {pipeline_sha256})",
             m.pipeline_sha256
+        ));
+    }
+    if m.run_id != run_id {
+        problems.push(format!(
+            "{rel} records run `{}` where the directory's run is `{run_id}`",
+            m.run_id
         ));
     }
     if (m.shard_index, m.shard_count) != (shard.index, shard.count) {
@@ -644,13 +675,14 @@ pub fn merged_manifest_problem(
 
 /// The merged view of every shard manifest of this pipeline in `root`.
 fn merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputError> {
+    let run_id = dir_run_id(root, pipeline)?;
     // A damaged or unsealed shard manifest does not count: that shard is not complete (its
     // next run redoes it, and `wavestrike verify` names the file).
     let mut shards = Vec::new();
     for p in shard_manifest_paths(root)? {
         let rel = p.strip_prefix(root).unwrap_or(&p).display().to_string();
         if let Ok(m) = read_sealed::<ShardManifest>(root, &rel) {
-            if m.pipeline_sha256 == pipeline.hash() {
+            if m.pipeline_sha256 == pipeline.hash() && m.run_id == run_id {
                 shards.push(m);
             }
         }
@@ -664,6 +696,7 @@ fn merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputE
     completed.sort_unstable();
     completed.dedup();
     let manifest = Manifest {
+        run_id,
         pipeline: pipeline.name().to_string(),
         pipeline_sha256: pipeline.hash(),
         seed: pipeline.file.seed,
@@ -680,6 +713,12 @@ fn merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputE
         manifest_sha256: String::new(),
     };
     Ok(manifest)
+}
+
+/// The run id of the directory `root`: its record, else the pipeline's ([`crate::run_id::run_id`]:
+/// a directory written before run ids were recorded).
+pub fn dir_run_id(root: &Path, pipeline: &Pipeline) -> Result<String, OutputError> {
+    Ok(crate::run_id::recorded(root)?.unwrap_or_else(|| crate::run_id::run_id(pipeline)))
 }
 
 /// What the command prints after a run.
@@ -733,6 +772,16 @@ pub fn write_run(
     pipeline: &Pipeline,
     result: RunResult,
 ) -> Result<RunReport, OutputError> {
+    // Every sink reads the run id from the pipeline: make it the directory's (adopted on resume).
+    let with_id;
+    let pipeline = if pipeline.file.run_id.as_deref() == Some(dir.run_id.as_str()) {
+        pipeline
+    } else {
+        let mut p = pipeline.clone();
+        p.file.run_id = Some(dir.run_id.clone());
+        with_id = p;
+        &with_id
+    };
     let mut timings: Vec<(String, f64)> = vec![
         ("slope_sampling".into(), result.timings.slope_sampling_s),
         ("integration".into(), result.timings.integration_s),
@@ -821,6 +870,7 @@ pub fn write_run(
     }
 
     let manifest = ShardManifest {
+        run_id: dir.run_id.clone(),
         pipeline: pipeline.name().to_string(),
         pipeline_sha256: pipeline.hash(),
         seed: pipeline.file.seed,
@@ -895,10 +945,12 @@ pub fn clearance_outputs(
 /// from every file is a shard that has not run yet, and the error names those shards.
 pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
     let p = root.join(PIPELINE_FILE);
-    let pipeline = Pipeline::from_path(&p).map_err(|e| OutputError::Read {
+    let mut pipeline = Pipeline::from_path(&p).map_err(|e| OutputError::Read {
         path: p.clone(),
         message: e.to_string(),
     })?;
+    let run_id = dir_run_id(root, &pipeline)?;
+    pipeline.file.run_id = Some(run_id.clone());
     // The whole-run products are what a whole run (shard 0 of 1) writes too: same lock.
     create_marker(root)?;
     let mut notes = Vec::new();
@@ -908,7 +960,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         "the whole-run products (summary, statistics, report, figures)",
         &mut notes,
     )?);
-    let inputs = verified_drift_inputs(root, &pipeline)?;
+    let inputs = verified_drift_inputs(root, &pipeline, &run_id)?;
     let table = parquet::read_drift(root)?;
     if table.files.is_empty() {
         return Err(OutputError::Incomplete(format!(
@@ -947,6 +999,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         let dir = OutputDir {
             root: root.to_path_buf(),
             shard: Shard::default(),
+            run_id: run_id.clone(),
             already_complete: false,
             notes: Vec::new(),
             _lock: Some(lock.clone()),
@@ -958,6 +1011,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         files.extend(clearance_outputs(&dir, &pipeline, &stats, &mut clock)?);
     }
     let record = StatsManifest {
+        run_id: run_id.clone(),
         pipeline: pipeline.name().to_string(),
         pipeline_sha256: pipeline.hash(),
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -996,6 +1050,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
 fn verified_drift_inputs(
     root: &Path,
     pipeline: &Pipeline,
+    run_id: &str,
 ) -> Result<Vec<FileChecksum>, OutputError> {
     let hash = pipeline.hash();
     // Every shard with a drift file or a manifest, by (count, index), with its drift file.
@@ -1015,7 +1070,7 @@ fn verified_drift_inputs(
     let mut problems = Vec::new();
     for (&(count, index), drift) in &shards {
         let shard = Shard { index, count };
-        match check_shard(root, &hash, shard, true) {
+        match check_shard(root, &hash, run_id, shard, true) {
             Ok(m) => match drift {
                 None => {}
                 Some(rel) => match m.file_checksums.iter().find(|c| &c.path == rel) {

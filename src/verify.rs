@@ -71,6 +71,14 @@ pub fn verify_dir(root: &Path) -> Result<VerifyReport, OutputError> {
     };
     let hash = integrity::sha256_hex(text.as_bytes());
     let mut report = VerifyReport::default();
+    // The run every manifest must record: the directory's record, else the id its pipeline
+    // derives (a directory written before run ids were recorded).
+    let run_id = match crate::run_id::recorded(root)? {
+        Some(id) => id,
+        None => Pipeline::from_toml(&text, &toml_path.display().to_string())
+            .map(|p| crate::run_id::run_id(&p))
+            .unwrap_or_default(),
+    };
     let finding = |shard: Option<Shard>, message: String| Finding {
         shard: shard.map(|s| format!("{} of {}", s.index, s.count)),
         message,
@@ -98,7 +106,7 @@ pub fn verify_dir(root: &Path) -> Result<VerifyReport, OutputError> {
             }
             None => unreadable.push(shard_label(shard)),
         }
-        match output::check_shard(root, &hash, shard, false) {
+        match output::check_shard(root, &hash, &run_id, shard, false) {
             Ok(m) => {
                 complete.entry(shard.count).or_default().insert(shard.index);
                 for c in &m.file_checksums {

@@ -45,6 +45,7 @@ fn case(name: &str, v: f64, n: f64, sigma: f64, rows: &[Row]) -> CaseSummary {
 
 fn summary(cases: Vec<CaseSummary>) -> Summary {
     Summary {
+        run_id: "test".into(),
         pipeline: "test".into(),
         pipeline_sha256: "0".repeat(64),
         seed: 1,

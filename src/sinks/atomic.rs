@@ -29,16 +29,42 @@ pub fn temporary_path(path: &Path) -> PathBuf {
 impl AtomicFile {
     /// Start writing `path` (its directory is created if missing).
     pub fn create(path: &Path) -> Result<AtomicFile, SinkError> {
+        AtomicFile::create_at(path, temporary_path(path))
+    }
+
+    fn create_at(path: &Path, tmp_path: PathBuf) -> Result<AtomicFile, SinkError> {
         if let Some(dir) = path.parent() {
             fs::create_dir_all(dir).map_err(|e| SinkError::io(dir, e))?;
         }
-        let tmp_path = temporary_path(path);
         let file = File::create(&tmp_path).map_err(|e| SinkError::io(&tmp_path, e))?;
         Ok(AtomicFile {
             final_path: path.to_path_buf(),
             tmp_path,
             writer: Some(BufWriter::with_capacity(1 << 20, file)),
         })
+    }
+
+    /// [`AtomicFile::create`] under a temporary name that also holds the host name, for a file
+    /// that processes on several hosts (pods sharing a volume) may write at once.
+    pub fn create_unique(path: &Path) -> Result<AtomicFile, SinkError> {
+        let host = std::env::var("HOSTNAME")
+            .ok()
+            .or_else(|| {
+                fs::read_to_string("/etc/hostname")
+                    .ok()
+                    .map(|s| s.trim().to_string())
+            })
+            .unwrap_or_default();
+        let host: String = host
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric() || *c == '-')
+            .collect();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let tmp = path.with_file_name(format!(".{name}.{host}-{}.tmp", std::process::id()));
+        AtomicFile::create_at(path, tmp)
     }
 
     pub fn path(&self) -> &Path {

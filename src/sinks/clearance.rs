@@ -52,6 +52,7 @@ pub const META_PIPELINE_SHA256: &str = "wavestrike.pipeline_sha256";
 pub const META_SEED: &str = "wavestrike.seed";
 pub const META_DEPTHS: &str = "wavestrike.depths_m";
 pub const META_CRATE_VERSION: &str = "wavestrike.crate_version";
+pub const META_RUN_ID: &str = "wavestrike.run_id";
 pub const META_RADIUS: &str = "wavestrike.clearance_radius_m";
 pub const META_REQUIRED: &str = "wavestrike.required_probability";
 /// JSON list of the swept fields, in expansion order.
@@ -154,6 +155,7 @@ pub fn build_rows(pipeline: &Pipeline, statistics: &[&[DriftStatistics]]) -> Vec
 fn schema() -> Schema {
     let dict = || DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8));
     Schema::new(vec![
+        Field::new("run", dict(), false),
         Field::new("case", dict(), false),
         Field::new("case_index", DataType::Int32, false),
         Field::new("impact_speed_mps", DataType::Float64, false),
@@ -200,7 +202,7 @@ fn dict_column<'a>(values: impl Iterator<Item = &'a str>) -> Result<ArrayRef, Si
     Ok(Arc::new(a))
 }
 
-fn batch(rows: &[ClearanceRow]) -> Result<RecordBatch, SinkError> {
+fn batch(run_id: &str, rows: &[ClearanceRow]) -> Result<RecordBatch, SinkError> {
     let f64s = |f: fn(&ClearanceRow) -> f64| -> ArrayRef {
         Arc::new(Float64Array::from_iter_values(rows.iter().map(f)))
     };
@@ -220,6 +222,7 @@ fn batch(rows: &[ClearanceRow]) -> Result<RecordBatch, SinkError> {
         )
     };
     let columns: Vec<ArrayRef> = vec![
+        dict_column(rows.iter().map(|_| run_id))?,
         dict_column(rows.iter().map(|r| r.case.as_str()))?,
         i32s(|r| r.case_index),
         f64s(|r| r.impact_speed_mps),
@@ -254,6 +257,7 @@ fn metadata(pipeline: &Pipeline) -> Result<Vec<KeyValue>, SinkError> {
     Ok([
         (META_DATASET, DATASET.to_string()),
         (META_PARTITION, "all".to_string()),
+        (META_RUN_ID, crate::run_id::run_id(pipeline)),
         (META_PIPELINE_NAME, pipeline.name().to_string()),
         (META_PIPELINE_TOML, pipeline.source_toml.clone()),
         (META_PIPELINE_SHA256, pipeline.hash()),
@@ -299,7 +303,7 @@ pub fn write(
         ))
         .set_key_value_metadata(Some(metadata(pipeline)?))
         .build();
-    let batch = batch(rows)?;
+    let batch = batch(&crate::run_id::run_id(pipeline), rows)?;
     let file = AtomicFile::create(&path)?;
     let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(err)?;
     writer.write(&batch).map_err(err)?;

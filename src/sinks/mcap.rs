@@ -709,6 +709,7 @@ fn metadata_records(input: &CaseInput, tracks: &[Track]) -> Vec<Metadata> {
     let pl = input.pipeline;
     let mcap_cfg = &pl.file.outputs.mcap;
     let mut run = BTreeMap::new();
+    run.insert("run_id".into(), crate::run_id::run_id(pl));
     run.insert("pipeline".into(), pl.name().to_string());
     run.insert("description".into(), pl.file.description.clone());
     run.insert("pipeline_sha256".into(), pl.hash());

@@ -77,6 +77,8 @@ pub enum Kind {
     Dict,
     Int32,
     Int64,
+    /// Unsigned 64-bit (the catalog's seeds).
+    UInt64,
     Float64,
     Bool,
 }
@@ -87,6 +89,7 @@ impl Kind {
             Kind::Dict => DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8)),
             Kind::Int32 => DataType::Int32,
             Kind::Int64 => DataType::Int64,
+            Kind::UInt64 => DataType::UInt64,
             Kind::Float64 => DataType::Float64,
             Kind::Bool => DataType::Boolean,
         }
@@ -101,6 +104,7 @@ pub fn documented_type_name(dt: &DataType) -> Option<&'static str> {
         }
         DataType::Int32 => Some("int32"),
         DataType::Int64 => Some("int64"),
+        DataType::UInt64 => Some("uint64"),
         DataType::Float64 => Some("float64"),
         DataType::Boolean => Some("bool"),
         _ => None,
@@ -135,7 +139,18 @@ const fn col(
 
 use Kind::{Bool, Dict, Float64, Int32, Int64};
 
+/// The first column of every dataset: the run's id (one dictionary value per file), so that the
+/// rows of many runs read together can be told apart.
+pub const RUN_COLUMN: ColumnSpec = col(
+    "run",
+    Dict,
+    false,
+    "",
+    "run id (--run-id, or derived from the pipeline name, hash and seed)",
+);
+
 const CASE_COLUMNS: &[ColumnSpec] = &[
+    RUN_COLUMN,
     col("case", Dict, false, "", "case name from the pipeline"),
     col(
         "sampling",
@@ -552,9 +567,11 @@ pub const META_SEED: &str = "wavestrike.seed";
 pub const META_MODEL: &str = "wavestrike.model_switches";
 pub const META_DEPTHS: &str = "wavestrike.depths_m";
 pub const META_CRATE_VERSION: &str = "wavestrike.crate_version";
+pub const META_RUN_ID: &str = "wavestrike.run_id";
 pub const METADATA_KEYS: &[&str] = &[
     META_DATASET,
     META_PARTITION,
+    META_RUN_ID,
     META_PIPELINE_NAME,
     META_PIPELINE_TOML,
     META_PIPELINE_SHA256,
@@ -576,6 +593,7 @@ fn key_values(
     Ok([
         (META_DATASET, dataset.to_string()),
         (META_PARTITION, partition.to_string()),
+        (META_RUN_ID, crate::run_id::run_id(pipeline)),
         (META_PIPELINE_NAME, pipeline.name().to_string()),
         (META_PIPELINE_TOML, pipeline.source_toml.clone()),
         (META_PIPELINE_SHA256, pipeline.hash()),
@@ -741,6 +759,16 @@ fn stop_names() -> Vec<&'static str> {
     STOP_REASONS.iter().map(|s| s.as_str()).collect()
 }
 
+/// The `run` column of `rows` rows: the run id as a one-value dictionary.
+fn push_run(cols: &mut Columns, pipeline: &Pipeline, rows: usize) -> Result<(), SinkError> {
+    let id = crate::run_id::run_id(pipeline);
+    cols.dict(
+        RUN_COLUMN.name,
+        &[id.as_str()],
+        std::iter::repeat_n(0, rows),
+    )
+}
+
 /// Case and member input columns for `rows`, where each row names its (case, member).
 fn push_inputs(
     cols: &mut Columns,
@@ -749,6 +777,7 @@ fn push_inputs(
 ) -> Result<(), SinkError> {
     let names: Vec<&str> = pipeline.cases.iter().map(|c| c.name.as_str()).collect();
     let case = |ci: usize| &pipeline.cases[ci];
+    push_run(cols, pipeline, rows.len())?;
     cols.dict("case", &names, rows.iter().map(|(ci, _)| *ci as i32))?;
     cols.dict(
         "sampling",
@@ -940,6 +969,7 @@ pub fn write_stats(
         .collect();
     let sampling = |s: &str| SAMPLINGS.iter().position(|&x| x == s).unwrap_or(0) as i32;
     let mut cols = Columns::default();
+    push_run(&mut cols, pipeline, rows.len())?;
     cols.dict("case", &names, rows.iter().map(|(ci, _, _)| *ci as i32))?;
     cols.dict(
         "sampling",

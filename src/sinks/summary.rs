@@ -68,6 +68,9 @@ pub struct CaseSummary {
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// The run's id (`crate::run_id`): tells the summaries of many nights apart.
+    #[serde(default)]
+    pub run_id: String,
     pub pipeline: String,
     pub pipeline_sha256: String,
     pub seed: u64,
@@ -89,6 +92,7 @@ impl Summary {
     pub fn build(pipeline: &Pipeline, cases: &[CaseInput]) -> Summary {
         let depths = pipeline.depths_m();
         Summary {
+            run_id: crate::run_id::run_id(pipeline),
             pipeline: pipeline.name().to_string(),
             pipeline_sha256: pipeline.hash(),
             seed: pipeline.file.seed,

@@ -1,0 +1,676 @@
+//! `wavestrike catalog ROOT`: one table of every run under a dataset root, so that a notebook
+//! pointed at ROOT sees every night, which completed, and what they found.
+//!
+//! A run is any directory under ROOT that holds the `.wavestrike/` marker (`ROOT/<pipeline>/<run
+//! id>/` for `wavestrike run --root`, but any depth counts). Each is verified with the checksums
+//! of `wavestrike verify` and classified ([`RunState`]); a partial, running or damaged run is
+//! listed as such, never dropped. The catalog is written atomically to `ROOT/catalog.parquet`,
+//! one row per (run, case, depth), and nothing else in ROOT is written. Runs are in path order and
+//! nothing depends on clocks, so the same ROOT gives the same bytes: rerunning it is idempotent,
+//! and after a new night it adds that night.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow_array::types::Int32Type;
+use arrow_array::{
+    ArrayRef, BooleanArray, DictionaryArray, Float64Array, Int32Array, Int64Array, RecordBatch,
+    StringArray, UInt64Array,
+};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+
+use crate::config::Pipeline;
+use crate::output::{self, Manifest, MANIFEST_FILE, MARKER_DIR, PIPELINE_FILE, SUMMARY_FILE};
+use crate::sinks::atomic::AtomicFile;
+use crate::sinks::parquet::{schema, ColumnSpec, Kind};
+use crate::sinks::summary::Summary;
+use crate::sinks::SinkError;
+
+/// The catalog's file name in ROOT.
+pub const CATALOG_FILE: &str = "catalog.parquet";
+/// Value of the `wavestrike.dataset` metadata key of the catalog.
+pub const DATASET: &str = "catalog";
+const ZSTD_LEVEL: i32 = 3;
+
+/// Errors of `wavestrike catalog`.
+#[derive(Debug, thiserror::Error)]
+pub enum CatalogError {
+    /// ROOT is missing, not a directory, or itself a run (bad input).
+    #[error("{0}")]
+    BadRoot(String),
+    #[error(transparent)]
+    Sink(#[from] SinkError),
+}
+
+/// What a run is, as the catalog's `state` column says it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunState {
+    /// Every shard, the whole-run statistics, and every file matches its manifest.
+    Complete,
+    /// Shards missing: killed mid-run, failed, or not all scheduled yet.
+    Partial,
+    /// Every shard is complete and intact, but `wavestrike stats` has not run yet.
+    NoStatistics,
+    /// Every shard has a manifest, but a file does not match it (`wavestrike verify` says which).
+    Damaged,
+    /// A process holds one of the run's locks: it is being written now.
+    Running,
+}
+
+/// Every state, in the order of the `state` column's dictionary.
+pub const STATES: [RunState; 5] = [
+    RunState::Complete,
+    RunState::Partial,
+    RunState::NoStatistics,
+    RunState::Damaged,
+    RunState::Running,
+];
+
+impl RunState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RunState::Complete => "complete",
+            RunState::Partial => "partial",
+            RunState::NoStatistics => "no-statistics",
+            RunState::Damaged => "damaged",
+            RunState::Running => "running",
+        }
+    }
+}
+
+/// One run found under ROOT.
+#[derive(Debug, Clone)]
+pub struct RunEntry {
+    /// The run directory relative to ROOT, `/`-separated.
+    pub path: String,
+    pub run_id: String,
+    pub pipeline: Option<String>,
+    pub pipeline_sha256: Option<String>,
+    pub seed: Option<u64>,
+    pub crate_version: Option<String>,
+    pub state: RunState,
+    pub shards_complete: u32,
+    pub shards_expected: u32,
+    /// `wavestrike verify` found nothing wrong.
+    pub verified: bool,
+    pub problems: u32,
+    pub first_problem: Option<String>,
+    pub has_statistics: bool,
+    /// Members integrated by the completed shards (manifest).
+    pub members_integrated: u64,
+    /// Seconds the completed shards spent, every stage of each shard's manifest added up.
+    pub wall_time_s: Option<f64>,
+    /// The latest shard's finish time (Unix seconds, manifest).
+    pub finished_at_unix_s: Option<u64>,
+    pub rows: Vec<CaseDepth>,
+}
+
+/// One (case, depth) of a run: statistics from `summary.json`, or only the case's parameters
+/// (from `pipeline.toml`) while the run has none.
+#[derive(Debug, Clone, Default)]
+pub struct CaseDepth {
+    pub case: Option<String>,
+    pub sampling: Option<String>,
+    pub impact_speed_mps: Option<f64>,
+    pub peakedness_n: Option<f64>,
+    pub slope_sigma: Option<f64>,
+    pub members: Option<u32>,
+    pub failed_members: Option<u32>,
+    pub depth_m: Option<f64>,
+    pub reached: Option<u32>,
+    pub q05_m: Option<f64>,
+    pub q50_m: Option<f64>,
+    pub q95_m: Option<f64>,
+    pub mean_m: Option<f64>,
+    pub std_m: Option<f64>,
+    pub clearance_radius_m: Option<f64>,
+    pub p_within_clearance: Option<f64>,
+}
+
+/// What the command prints.
+#[derive(Debug, Clone)]
+pub struct CatalogReport {
+    pub runs: Vec<RunEntry>,
+    /// The table of runs (stdout).
+    pub table: String,
+    /// One-line account (stderr).
+    pub footer: String,
+}
+
+const fn col(
+    name: &'static str,
+    kind: Kind,
+    nullable: bool,
+    unit: &'static str,
+    doc: &'static str,
+) -> ColumnSpec {
+    ColumnSpec {
+        name,
+        kind,
+        nullable,
+        unit,
+        doc,
+    }
+}
+
+use Kind::{Bool, Dict, Float64, Int32, Int64, UInt64};
+
+/// The catalog's columns (documented in docs/datasets.md; a test compares them).
+pub const COLUMNS: &[ColumnSpec] = &[
+    col("run", Dict, false, "", "run id"),
+    col("path", Dict, false, "", "run directory, relative to ROOT"),
+    col(
+        "state",
+        Dict,
+        false,
+        "",
+        "complete, partial, no-statistics, damaged or running",
+    ),
+    col("pipeline", Dict, true, "", "pipeline name"),
+    col(
+        "pipeline_sha256",
+        Dict,
+        true,
+        "",
+        "SHA-256 of the run's pipeline.toml",
+    ),
+    col("seed", UInt64, true, "", "pipeline seed"),
+    col(
+        "crate_version",
+        Dict,
+        true,
+        "",
+        "version of wavestrike that wrote the run",
+    ),
+    col(
+        "shards_complete",
+        Int32,
+        false,
+        "",
+        "shards with an intact manifest",
+    ),
+    col("shards_expected", Int32, false, "", "shards of the run"),
+    col(
+        "verified",
+        Bool,
+        false,
+        "",
+        "wavestrike verify found nothing wrong",
+    ),
+    col(
+        "problems",
+        Int32,
+        false,
+        "",
+        "problems wavestrike verify found",
+    ),
+    col("first_problem", Dict, true, "", "the first of them"),
+    col("has_statistics", Bool, false, "", "summary.json is there"),
+    col(
+        "members_integrated",
+        Int64,
+        false,
+        "",
+        "members integrated by the completed shards",
+    ),
+    col(
+        "wall_time_s",
+        Float64,
+        true,
+        "s",
+        "seconds the completed shards spent (manifest stage timings, added up)",
+    ),
+    col(
+        "finished_at_unix_s",
+        Int64,
+        true,
+        "s",
+        "when the last completed shard finished (Unix time)",
+    ),
+    col("case", Dict, true, "", "case name"),
+    col("sampling", Dict, true, "", "quadrature or monte-carlo"),
+    col(
+        "impact_speed_mps",
+        Float64,
+        true,
+        "m/s",
+        "impact speed V of the case",
+    ),
+    col(
+        "peakedness_n",
+        Float64,
+        true,
+        "",
+        "peakedness n of the slope distribution",
+    ),
+    col(
+        "slope_sigma",
+        Float64,
+        true,
+        "",
+        "slope scale σ of the case",
+    ),
+    col("members", Int32, true, "", "members of the case"),
+    col(
+        "failed_members",
+        Int32,
+        true,
+        "",
+        "members quarantined (summary.json)",
+    ),
+    col("depth_m", Float64, true, "m", "requested depth H"),
+    col(
+        "reached",
+        Int32,
+        true,
+        "",
+        "members that reached the depth (summary.json)",
+    ),
+    col("q05_m", Float64, true, "m", "5 % quantile of the drift r"),
+    col("q50_m", Float64, true, "m", "median of the drift r"),
+    col("q95_m", Float64, true, "m", "95 % quantile of the drift r"),
+    col("mean_m", Float64, true, "m", "mean drift"),
+    col(
+        "std_m",
+        Float64,
+        true,
+        "m",
+        "standard deviation of the drift",
+    ),
+    col(
+        "clearance_radius_m",
+        Float64,
+        true,
+        "m",
+        "clearance radius R",
+    ),
+    col("p_within_clearance", Float64, true, "", "P(r ≤ R)"),
+];
+
+/// Scan `root`, write `root/catalog.parquet` atomically, and return what to print.
+pub fn write_catalog(root: &Path) -> Result<CatalogReport, CatalogError> {
+    if !root.is_dir() {
+        return Err(CatalogError::BadRoot(format!(
+            "{} is not a directory: pass the dataset root the runs were written under (wavestrike run --root ROOT)",
+            root.display()
+        )));
+    }
+    if root.join(MARKER_DIR).is_dir() {
+        return Err(CatalogError::BadRoot(format!(
+            "{} is itself a run directory (it holds {MARKER_DIR}/); the catalog writes only into a dataset root above the runs: pass its parent",
+            root.display()
+        )));
+    }
+    let runs: Vec<RunEntry> = find_runs(root)?
+        .iter()
+        .map(|rel| inspect_run(root, rel))
+        .collect();
+    let path = root.join(CATALOG_FILE);
+    write_parquet(&path, &runs)?;
+    let rows: usize = runs.iter().map(|r| r.rows.len()).sum();
+    let count = |s: RunState| runs.iter().filter(|r| r.state == s).count();
+    let states: Vec<String> = STATES
+        .iter()
+        .filter(|&&s| count(s) > 0)
+        .map(|&s| format!("{} {}", count(s), s.as_str()))
+        .collect();
+    let footer = format!(
+        "wavestrike catalog: {} run(s) under {} ({}); wrote {} ({rows} rows)",
+        runs.len(),
+        root.display(),
+        if states.is_empty() {
+            "none found".to_string()
+        } else {
+            states.join(", ")
+        },
+        path.display()
+    );
+    Ok(CatalogReport {
+        table: table(&runs),
+        footer,
+        runs,
+    })
+}
+
+/// The run directories under `root` (relative, `/`-separated, sorted): directories holding the
+/// marker. Hidden entries and symbolic links are not followed; a run's own subdirectories are
+/// not searched.
+pub fn find_runs(root: &Path) -> Result<Vec<String>, CatalogError> {
+    let mut runs = Vec::new();
+    let mut stack = vec![String::new()];
+    while let Some(rel) = stack.pop() {
+        let dir = if rel.is_empty() {
+            root.to_path_buf()
+        } else {
+            root.join(&rel)
+        };
+        for entry in fs::read_dir(&dir).map_err(|e| SinkError::io(&dir, e))? {
+            let entry = entry.map_err(|e| SinkError::io(&dir, e))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let is_dir = entry.file_type().map(|t| t.is_dir()).unwrap_or(false);
+            if name.starts_with('.') || !is_dir {
+                continue;
+            }
+            let child = if rel.is_empty() {
+                name
+            } else {
+                format!("{rel}/{name}")
+            };
+            if root.join(&child).join(MARKER_DIR).is_dir() {
+                runs.push(child);
+            } else {
+                stack.push(child);
+            }
+        }
+    }
+    runs.sort();
+    Ok(runs)
+}
+
+/// Whether another process holds one of the run's locks (`.wavestrike/*.lock`). The probe takes
+/// a shared lock for an instant; a writer starting in that instant is told the directory is busy
+/// (exit 3), which a retry settles.
+fn is_locked(dir: &Path) -> bool {
+    let Ok(entries) = fs::read_dir(dir.join(MARKER_DIR)) else {
+        return false;
+    };
+    entries.filter_map(|e| e.ok()).any(|e| {
+        e.file_name().to_string_lossy().ends_with(".lock")
+            && fs::File::open(e.path())
+                .is_ok_and(|f| matches!(f.try_lock_shared(), Err(fs::TryLockError::WouldBlock)))
+    })
+}
+
+/// Everything the catalog says about the run at `root/rel`. Never fails: what cannot be read is
+/// a problem of the run.
+fn inspect_run(root: &Path, rel: &str) -> RunEntry {
+    let dir = root.join(rel);
+    let running = is_locked(&dir);
+    let text = fs::read_to_string(dir.join(PIPELINE_FILE)).ok();
+    let pipeline = text
+        .as_deref()
+        .and_then(|t| Pipeline::from_toml(t, PIPELINE_FILE).ok());
+    let run_id = crate::run_id::recorded(&dir)
+        .ok()
+        .flatten()
+        .or_else(|| pipeline.as_ref().map(crate::run_id::run_id))
+        .unwrap_or_else(|| rel.rsplit('/').next().unwrap_or(rel).to_string());
+    let manifest: Option<Manifest> = output::read_sealed(&dir, MANIFEST_FILE).ok();
+    let summary: Option<Summary> = fs::read(dir.join(SUMMARY_FILE))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    let (verified, problems, first_problem, verify_count, verify_complete) =
+        match crate::verify::verify_dir(&dir) {
+            Ok(r) => (
+                r.ok(),
+                r.findings.len() as u32,
+                r.findings.first().map(|f| f.to_string()),
+                r.shard_count,
+                r.shards_complete as u32,
+            ),
+            Err(e) => (false, 1, Some(e.to_string()), 1, 0),
+        };
+    // A killed run may have left shard files of its count before any manifest.
+    let on_disk = output::recorded_shard_counts(&dir)
+        .ok()
+        .and_then(|c| c.keys().next_back().copied())
+        .unwrap_or(1);
+    let shards_expected = verify_count.max(on_disk);
+    let shards_complete = if verify_count == shards_expected {
+        verify_complete
+    } else {
+        0
+    };
+    let has_statistics = summary.is_some();
+    let state = if running {
+        RunState::Running
+    } else if shards_complete < shards_expected {
+        RunState::Partial
+    } else if !verified {
+        RunState::Damaged
+    } else if !has_statistics {
+        RunState::NoStatistics
+    } else {
+        RunState::Complete
+    };
+    let shards = manifest
+        .as_ref()
+        .map(|m| m.shards.as_slice())
+        .unwrap_or(&[]);
+    RunEntry {
+        path: rel.to_string(),
+        run_id,
+        pipeline: pipeline.as_ref().map(|p| p.name().to_string()),
+        pipeline_sha256: text
+            .as_deref()
+            .map(|t| crate::integrity::sha256_hex(t.as_bytes())),
+        seed: pipeline.as_ref().map(|p| p.file.seed),
+        crate_version: summary
+            .as_ref()
+            .map(|s| s.crate_version.clone())
+            .or_else(|| manifest.as_ref().map(|m| m.crate_version.clone())),
+        state,
+        shards_complete,
+        shards_expected,
+        verified,
+        problems,
+        first_problem,
+        has_statistics,
+        members_integrated: manifest.as_ref().map_or(0, |m| m.members_integrated),
+        wall_time_s: (!shards.is_empty()).then(|| {
+            shards
+                .iter()
+                .flat_map(|s| s.timings_s.iter().map(|(_, t)| t))
+                .sum()
+        }),
+        finished_at_unix_s: shards.iter().map(|s| s.finished_at_unix_s).max(),
+        rows: case_rows(summary.as_ref(), pipeline.as_ref()),
+    }
+}
+
+/// The (case, depth) rows: from the summary, else the pipeline's cases without statistics, else
+/// one row of nulls (the run is still listed).
+fn case_rows(summary: Option<&Summary>, pipeline: Option<&Pipeline>) -> Vec<CaseDepth> {
+    if let Some(s) = summary {
+        return s
+            .cases
+            .iter()
+            .flat_map(|c| {
+                c.depths.iter().map(move |d| CaseDepth {
+                    case: Some(c.name.clone()),
+                    sampling: Some(c.sampling.clone()),
+                    impact_speed_mps: Some(c.impact_speed_mps),
+                    peakedness_n: Some(c.peakedness_n),
+                    slope_sigma: Some(c.slope_sigma),
+                    members: Some(c.members),
+                    failed_members: Some(c.failed_members),
+                    depth_m: Some(d.depth_m),
+                    reached: Some(d.reached),
+                    q05_m: d.q05_m,
+                    q50_m: d.q50_m,
+                    q95_m: d.q95_m,
+                    mean_m: d.mean_m,
+                    std_m: d.std_m,
+                    clearance_radius_m: Some(s.clearance_radius_m),
+                    p_within_clearance: d.p_within_clearance,
+                })
+            })
+            .collect();
+    }
+    let Some(p) = pipeline else {
+        return vec![CaseDepth::default()];
+    };
+    p.cases
+        .iter()
+        .flat_map(|c| {
+            p.depths_m().iter().map(move |&h| CaseDepth {
+                case: Some(c.name.clone()),
+                sampling: Some(
+                    match c.sampling {
+                        crate::config::Sampling::Quadrature { .. } => "quadrature",
+                        crate::config::Sampling::MonteCarlo { .. } => "monte-carlo",
+                    }
+                    .to_string(),
+                ),
+                impact_speed_mps: Some(c.impact_speed_mps),
+                peakedness_n: Some(c.peakedness_n),
+                slope_sigma: Some(c.slope_sigma),
+                members: Some(c.member_count()),
+                depth_m: Some(h),
+                clearance_radius_m: Some(p.file.statistics.clearance_radius_m),
+                ..CaseDepth::default()
+            })
+        })
+        .collect()
+}
+
+/// A nullable dictionary column whose dictionary is the distinct values in first-appearance order.
+fn dict(values: Vec<Option<&str>>) -> Result<ArrayRef, SinkError> {
+    let mut dict: Vec<&str> = Vec::new();
+    let keys: Int32Array = values
+        .iter()
+        .map(|v| {
+            v.map(|v| match dict.iter().position(|&d| d == v) {
+                Some(k) => k as i32,
+                None => {
+                    dict.push(v);
+                    (dict.len() - 1) as i32
+                }
+            })
+        })
+        .collect();
+    let a = DictionaryArray::<Int32Type>::try_new(keys, Arc::new(StringArray::from(dict)))
+        .map_err(|e| SinkError::format("catalog", e))?;
+    Ok(Arc::new(a))
+}
+
+/// The catalog's one batch, columns in [`COLUMNS`] order.
+fn batch(runs: &[RunEntry]) -> Result<RecordBatch, SinkError> {
+    let rows: Vec<(&RunEntry, &CaseDepth)> = runs
+        .iter()
+        .flat_map(|r| r.rows.iter().map(move |c| (r, c)))
+        .collect();
+    let s = |f: for<'a> fn(&'a RunEntry, &'a CaseDepth) -> Option<&'a str>| {
+        dict(rows.iter().map(|(r, c)| f(r, c)).collect())
+    };
+    let f64s = |f: fn(&RunEntry, &CaseDepth) -> Option<f64>| -> ArrayRef {
+        Arc::new(rows.iter().map(|(r, c)| f(r, c)).collect::<Float64Array>())
+    };
+    let i32s = |f: fn(&RunEntry, &CaseDepth) -> Option<u32>| -> ArrayRef {
+        Arc::new(
+            rows.iter()
+                .map(|(r, c)| f(r, c).map(|v| i32::try_from(v).unwrap_or(i32::MAX)))
+                .collect::<Int32Array>(),
+        )
+    };
+    let i64s = |f: fn(&RunEntry, &CaseDepth) -> Option<u64>| -> ArrayRef {
+        Arc::new(
+            rows.iter()
+                .map(|(r, c)| f(r, c).map(|v| i64::try_from(v).unwrap_or(i64::MAX)))
+                .collect::<Int64Array>(),
+        )
+    };
+    let bools = |f: fn(&RunEntry) -> bool| -> ArrayRef {
+        Arc::new(
+            rows.iter()
+                .map(|(r, _)| Some(f(r)))
+                .collect::<BooleanArray>(),
+        )
+    };
+    let columns: Vec<ArrayRef> = vec![
+        s(|r, _| Some(r.run_id.as_str()))?,
+        s(|r, _| Some(r.path.as_str()))?,
+        s(|r, _| Some(r.state.as_str()))?,
+        s(|r, _| r.pipeline.as_deref())?,
+        s(|r, _| r.pipeline_sha256.as_deref())?,
+        Arc::new(rows.iter().map(|(r, _)| r.seed).collect::<UInt64Array>()),
+        s(|r, _| r.crate_version.as_deref())?,
+        i32s(|r, _| Some(r.shards_complete)),
+        i32s(|r, _| Some(r.shards_expected)),
+        bools(|r| r.verified),
+        i32s(|r, _| Some(r.problems)),
+        s(|r, _| r.first_problem.as_deref())?,
+        bools(|r| r.has_statistics),
+        i64s(|r, _| Some(r.members_integrated)),
+        f64s(|r, _| r.wall_time_s),
+        i64s(|r, _| r.finished_at_unix_s),
+        s(|_, c| c.case.as_deref())?,
+        s(|_, c| c.sampling.as_deref())?,
+        f64s(|_, c| c.impact_speed_mps),
+        f64s(|_, c| c.peakedness_n),
+        f64s(|_, c| c.slope_sigma),
+        i32s(|_, c| c.members),
+        i32s(|_, c| c.failed_members),
+        f64s(|_, c| c.depth_m),
+        i32s(|_, c| c.reached),
+        f64s(|_, c| c.q05_m),
+        f64s(|_, c| c.q50_m),
+        f64s(|_, c| c.q95_m),
+        f64s(|_, c| c.mean_m),
+        f64s(|_, c| c.std_m),
+        f64s(|_, c| c.clearance_radius_m),
+        f64s(|_, c| c.p_within_clearance),
+    ];
+    RecordBatch::try_new(Arc::new(schema(COLUMNS)), columns)
+        .map_err(|e| SinkError::format("catalog", e))
+}
+
+/// Write the catalog atomically under a temporary name unique to this host and process (several
+/// pods on one shared volume may catalog the same root at once).
+fn write_parquet(path: &Path, runs: &[RunEntry]) -> Result<PathBuf, SinkError> {
+    let err = |e: parquet::errors::ParquetError| {
+        SinkError::format("catalog", format!("{}: {e}", path.display()))
+    };
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(
+            ZstdLevel::try_new(ZSTD_LEVEL).map_err(err)?,
+        ))
+        .set_key_value_metadata(Some(vec![
+            KeyValue::new("wavestrike.dataset".into(), DATASET.to_string()),
+            KeyValue::new(
+                "wavestrike.crate_version".into(),
+                env!("CARGO_PKG_VERSION").to_string(),
+            ),
+        ]))
+        .build();
+    let batch = batch(runs)?;
+    let file = AtomicFile::create_unique(path)?;
+    let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(err)?;
+    writer.write(&batch).map_err(err)?;
+    writer.into_inner().map_err(err)?.commit()
+}
+
+/// The short table of runs printed after the catalog is written.
+fn table(runs: &[RunEntry]) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let w = runs
+        .iter()
+        .map(|r| r.run_id.len())
+        .max()
+        .unwrap_or(0)
+        .max(3);
+    let _ = writeln!(
+        out,
+        "{:w$}  {:13}  {:>7}  {:>8}  {:>10}  path",
+        "run", "state", "shards", "members", "wall (s)"
+    );
+    for r in runs {
+        let wall = r.wall_time_s.map_or("-".to_string(), |t| format!("{t:.2}"));
+        let _ = writeln!(
+            out,
+            "{:w$}  {:13}  {:>7}  {:>8}  {:>10}  {}",
+            r.run_id,
+            r.state.as_str(),
+            format!("{}/{}", r.shards_complete, r.shards_expected),
+            r.members_integrated,
+            wall,
+            r.path
+        );
+    }
+    out
+}

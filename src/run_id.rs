@@ -1,0 +1,190 @@
+//! The identity of a run: one id per run, written into every output, so that the datasets of many
+//! nights loaded together can be told apart and `wavestrike catalog` can list them.
+//!
+//! The id is `--run-id ID`, else `run_id` in the pipeline, else derived from the pipeline's name,
+//! hash and seed ([`default_run_id`]): identical runs keep identical bytes. An output directory
+//! records its run's id in `.wavestrike/run-id` when it is claimed; a shard that joins or resumes
+//! the run adopts it, and an explicit id that differs is refused ([`claim`]).
+
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::config::{name_problem, name_rule, Pipeline, MAX_NAME_LEN};
+use crate::output::{OutputError, MARKER_DIR};
+use crate::sinks::SinkError;
+
+/// The file, in the marker directory, that holds the run id of an output directory.
+pub const RECORD_FILE: &str = "run-id";
+/// Hex digits of the pipeline's SHA-256 in a derived id: enough to tell configurations apart at
+/// a glance, short enough to read.
+pub const DEFAULT_HASH_DIGITS: usize = 12;
+
+/// The id derived from the pipeline when none is given: `<name>-<sha256[..12]>-s<seed>`, with the
+/// name shortened if needed so the id stays a valid name ([`name_rule`]).
+pub fn default_run_id(pipeline: &Pipeline) -> String {
+    let suffix = format!(
+        "-{}-s{}",
+        &pipeline.hash()[..DEFAULT_HASH_DIGITS],
+        pipeline.file.seed
+    );
+    let keep = MAX_NAME_LEN.saturating_sub(suffix.len());
+    // Names are ASCII (validated), so a byte index is a character boundary.
+    let name = &pipeline.name()[..pipeline.name().len().min(keep)];
+    format!("{name}{suffix}")
+}
+
+/// The run id the outputs of `pipeline` carry: its `run_id` (set from `--run-id` or the file),
+/// else [`default_run_id`].
+pub fn run_id(pipeline: &Pipeline) -> String {
+    pipeline
+        .file
+        .run_id
+        .clone()
+        .unwrap_or_else(|| default_run_id(pipeline))
+}
+
+/// `--run-id`: a single path component, like a pipeline name.
+pub fn parse_run_id(s: &str) -> Result<String, String> {
+    match name_problem(s) {
+        None => Ok(s.to_string()),
+        Some(why) => Err(format!(
+            "`{s}` is not a valid run id: {why}; allowed {}",
+            name_rule()
+        )),
+    }
+}
+
+/// `OUT/.wavestrike/run-id`.
+pub fn record_path(root: &Path) -> PathBuf {
+    root.join(MARKER_DIR).join(RECORD_FILE)
+}
+
+/// The run id recorded in `root`, if any (None: no record, e.g. a directory still empty).
+pub fn recorded(root: &Path) -> Result<Option<String>, OutputError> {
+    let path = record_path(root);
+    match fs::read_to_string(&path) {
+        Ok(text) => Ok(Some(text.trim_end().to_string())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(OutputError::Read {
+            path,
+            message: e.to_string(),
+        }),
+    }
+}
+
+/// What the run in `root` must be called: the recorded id when the pipeline gives none (a shard
+/// joining or resuming the run adopts it), the pipeline's own otherwise. An explicit id that is
+/// not the recorded one is refused (bad input) unless `force`, which replaces the results.
+/// Reads only; [`write_record`] records the id once the directory is claimed.
+pub fn claim(root: &Path, pipeline: &Pipeline, force: bool) -> Result<Claim, OutputError> {
+    let recorded = if root.is_dir() { recorded(root)? } else { None };
+    let explicit = pipeline.file.run_id.clone();
+    Ok(match (recorded, explicit) {
+        (Some(r), Some(e)) if r != e => {
+            if !force {
+                return Err(OutputError::Conflict(format!(
+                    "{} holds run `{r}` ({}); refusing to add files of run `{e}` (--run-id or run_id) to it, since the two runs' rows would mix: pass --run-id {r} to resume or join that run, choose another --out (or --root), or pass --force to replace it",
+                    root.display(),
+                    record_path(root).display()
+                )));
+            }
+            Claim {
+                id: e,
+                replaces: Some(r),
+            }
+        }
+        (Some(r), _) => Claim {
+            id: r,
+            replaces: None,
+        },
+        (None, Some(e)) => Claim {
+            id: e,
+            replaces: None,
+        },
+        (None, None) => Claim {
+            id: default_run_id(pipeline),
+            replaces: None,
+        },
+    })
+}
+
+/// The outcome of [`claim`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Claim {
+    /// The id the run's outputs carry.
+    pub id: String,
+    /// Set when `--force` replaces a run of another id (its results are removed).
+    pub replaces: Option<String>,
+}
+
+/// Record `id` in `root` (its marker directory exists). The first writer wins without a race:
+/// the record is linked into place only if absent, and a record of another id is refused.
+pub fn write_record(root: &Path, id: &str, replace: bool) -> Result<(), OutputError> {
+    let path = record_path(root);
+    let tmp = crate::sinks::atomic::temporary_path(&path);
+    let mut f = fs::File::create(&tmp).map_err(|e| SinkError::io(&tmp, e))?;
+    f.write_all(format!("{id}\n").as_bytes())
+        .and_then(|()| f.sync_all())
+        .map_err(|e| SinkError::io(&tmp, e))?;
+    drop(f);
+    let linked = if replace {
+        fs::rename(&tmp, &path)
+    } else {
+        fs::hard_link(&tmp, &path)
+    };
+    let _ = fs::remove_file(&tmp);
+    match linked {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => match recorded(root)? {
+            Some(r) if r == id => Ok(()),
+            other => Err(OutputError::Conflict(format!(
+                "{} was claimed by run `{}` while this process claimed it for run `{id}`; refusing to mix the two runs",
+                root.display(),
+                other.unwrap_or_default()
+            ))),
+        },
+        // A file system without hard links: publish by rename (last writer wins).
+        Err(_) if !replace => {
+            fs::write(&path, format!("{id}\n")).map_err(|e| SinkError::io(&path, e))?;
+            Ok(())
+        }
+        Err(e) => Err(SinkError::io(&path, e).into()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_id_is_name_hash_and_seed_and_a_valid_name() {
+        let p = Pipeline::from_toml(
+            "name = \"smoke\"\nseed = 7\ndepths_m = [10.0]\n[[cases]]\nname = \"a\"\nimpact_speed_mps = 300.0\npeakedness_n = 2.0\nslope_sigma = 0.2\n",
+            "t",
+        )
+        .unwrap();
+        let id = default_run_id(&p);
+        // The hash is that of the text (sha256sum of the same bytes), cut to 12 digits.
+        assert_eq!(id, format!("smoke-{}-s7", &p.hash()[..12]));
+        assert_eq!(name_problem(&id), None);
+        let long = "n".repeat(MAX_NAME_LEN);
+        let p = Pipeline::from_toml(
+            &format!("name = \"{long}\"\nseed = 18446744073709551615\ndepths_m = [10.0]\n[[cases]]\nname = \"a\"\nimpact_speed_mps = 300.0\npeakedness_n = 2.0\nslope_sigma = 0.2\n"),
+            "t",
+        )
+        .unwrap();
+        let id = default_run_id(&p);
+        assert_eq!(id.len(), MAX_NAME_LEN);
+        assert!(id.ends_with("-s18446744073709551615"));
+        assert_eq!(name_problem(&id), None);
+    }
+
+    #[test]
+    fn run_ids_are_single_path_components() {
+        assert_eq!(parse_run_id("2026-12-17").as_deref(), Ok("2026-12-17"));
+        for bad in ["", "a/b", "..", ".hidden", "nul", "a b"] {
+            assert!(parse_run_id(bad).is_err(), "{bad:?}");
+        }
+    }
+}

@@ -21,6 +21,7 @@ fn slurm_scripts_pass_bash_n_and_shellcheck() {
         "deploy/slurm/wavestrike-array.sh",
         "deploy/slurm/wavestrike-stats.sh",
         "deploy/slurm/submit.sh",
+        "deploy/slurm/wavestrike-catalog.sh",
         "tests/slurm/cluster.sh",
         "tests/slurm/run.sh",
     ] {
@@ -323,4 +324,197 @@ fn kubernetes_command_lines_as_local_processes_equal_a_single_run() {
     assert_eq!(manifest["shard_count"], completions);
     assert_eq!(manifest["complete"], true);
     common::assert_equals_smoke_reference(&out, "Kubernetes Indexed Job");
+}
+
+/// A stand-in for sbatch in `dir/bin` that records its arguments in `dir/calls` and answers like
+/// `sbatch --parsable` (job ids 101, 102, ...). Returns the PATH to run with.
+fn fake_sbatch(dir: &Path) -> String {
+    use std::os::unix::fs::PermissionsExt;
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let calls = dir.join("calls");
+    let fake = bin.join("sbatch");
+    std::fs::write(
+        &fake,
+        format!(
+            "#!/usr/bin/env bash\necho \"$*\" >> {c}\necho $((100 + $(wc -l < {c})))\n",
+            c = calls.display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
+    format!("{}:{}", bin.display(), std::env::var("PATH").unwrap())
+}
+
+#[test]
+fn the_nightly_cron_line_submits_the_night_and_its_catalog() {
+    let text = std::fs::read_to_string(common::root().join("deploy/slurm/wavestrike-nightly.cron"))
+        .unwrap();
+    let lines: Vec<&str> = text
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
+        .collect();
+    let [line] = lines[..] else {
+        panic!("one cron line expected: {lines:?}")
+    };
+    // Five schedule fields, each a number in its range or `*` (what this line uses).
+    let fields: Vec<&str> = line.split_whitespace().take(5).collect();
+    for (f, (lo, hi)) in fields
+        .iter()
+        .zip([(0, 59), (0, 23), (1, 31), (1, 12), (0, 7)])
+    {
+        assert!(
+            *f == "*" || f.parse::<u32>().is_ok_and(|v| (lo..=hi).contains(&v)),
+            "cron field `{f}` out of [{lo}, {hi}]"
+        );
+    }
+    let command = line.splitn(6, char::is_whitespace).nth(5).unwrap();
+    // cron turns an unescaped % into a newline: every % of the command must be escaped.
+    assert!(
+        !command.replace("\\%", "").contains('%'),
+        "unescaped % in {command}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("nightly");
+    let command = command
+        .replace("\\%", "%")
+        .replace("/shared/wavestrike", common::root().to_str().unwrap())
+        .replace("/shared/nightly", root.to_str().unwrap());
+    let o = Command::new("sh")
+        .args(["-c", &command])
+        .env("PATH", fake_sbatch(dir.path()))
+        .env("HOME", dir.path())
+        .env("WAVESTRIKE_BIN", env!("CARGO_BIN_EXE_wavestrike"))
+        .output()
+        .unwrap();
+    let log = std::fs::read_to_string(dir.path().join("wavestrike-nightly.log")).unwrap();
+    assert!(o.status.success(), "{log}");
+    assert_eq!(log, "array_job=101\nstats_job=102\ncatalog_job=103\n");
+    let today =
+        String::from_utf8(Command::new("date").arg("+%F").output().unwrap().stdout).unwrap();
+    let today = today.trim();
+    let calls = std::fs::read_to_string(dir.path().join("calls")).unwrap();
+    let calls: Vec<&str> = calls.lines().collect();
+    assert!(
+        calls[0].contains(&format!("WAVESTRIKE_RUN_ID={today}")),
+        "{}",
+        calls[0]
+    );
+    assert!(
+        calls[1].contains(&format!("wave-effect-paper-physical/{today}")),
+        "{}",
+        calls[1]
+    );
+    assert!(
+        calls[2].contains("--dependency=afterany:102")
+            && calls[2].contains("wavestrike-catalog.sh")
+            && calls[2].ends_with(root.to_str().unwrap()),
+        "{}",
+        calls[2]
+    );
+    assert!(!root.exists(), "submitting writes nothing into the root");
+}
+
+#[test]
+fn the_nightly_cronjob_validates_and_its_script_runs_a_night_then_the_catalog() {
+    let manifest = common::root().join("deploy/kubernetes/wavestrike-nightly-cronjob.yaml");
+    let o = Command::new(venv_tool("kubernetes-validate"))
+        .args(["--strict", "--quiet"])
+        .arg(&manifest)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = Command::new(common::client_python())
+        .args([
+            "-c",
+            "import json, sys, yaml; print(json.dumps(yaml.safe_load(open(sys.argv[1]))))",
+        ])
+        .arg(&manifest)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cron: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(cron["kind"], "CronJob");
+    let job = &cron["spec"]["jobTemplate"]["spec"];
+    assert_eq!(job["completionMode"], "Indexed");
+    let completions = job["completions"].as_u64().unwrap();
+    let container = &job["template"]["spec"]["containers"][0];
+    let script = container["args"][0].as_str().unwrap();
+    assert!(
+        script.contains(&format!("--shard-count {completions} ")),
+        "{script}"
+    );
+    // The run id comes from the Job's name, which every pod of the night shares.
+    assert_eq!(
+        container["env"][0]["valueFrom"]["fieldRef"]["fieldPath"],
+        "metadata.labels['batch.kubernetes.io/job-name']"
+    );
+    // Every index as a local process: `wavestrike` on PATH, the mounts mapped, the Job's name
+    // as Kubernetes would set it. Indices in reverse order: the last to finish is index 0.
+    let dir = tempfile::tempdir().unwrap();
+    let (data, config, bin) = (
+        dir.path().join("data"),
+        dir.path().join("config"),
+        dir.path().join("bin"),
+    );
+    for d in [&data, &config, &bin] {
+        std::fs::create_dir_all(d).unwrap();
+    }
+    std::fs::copy(common::smoke_pipeline(), config.join("pipeline.toml")).unwrap();
+    std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_wavestrike"), bin.join("wavestrike")).unwrap();
+    let script = script
+        .replace("/data", data.to_str().unwrap())
+        .replace("/config", config.to_str().unwrap());
+    let job_name = "wavestrike-nightly-29447100";
+    for index in (0..completions).rev() {
+        let o = Command::new("/bin/sh")
+            .args(["-c", &script])
+            .env(
+                "PATH",
+                format!("{}:{}", bin.display(), std::env::var("PATH").unwrap()),
+            )
+            .env("JOB_COMPLETION_INDEX", index.to_string())
+            .env("RUN_ID", job_name)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "index {index}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let catalog = data.join("nightly/catalog.parquet");
+        assert_eq!(
+            catalog.exists(),
+            index == 0,
+            "the catalog follows the last shard only"
+        );
+    }
+    let summary: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(
+            data.join("nightly/smoke")
+                .join(job_name)
+                .join("summary.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["run_id"], job_name);
+    let o = Command::new(common::client_python())
+        .args([
+            "-c",
+            "import sys, pyarrow.parquet as pq; t = pq.read_table(sys.argv[1]).to_pylist(); print(sorted({(r['run'], r['state'], r['shards_complete'], r['shards_expected'], r['verified']) for r in t}))",
+        ])
+        .arg(data.join("nightly/catalog.parquet"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        String::from_utf8_lossy(&o.stdout).trim(),
+        format!("[('{job_name}', 'complete', {completions}, {completions}, True)]")
+    );
 }

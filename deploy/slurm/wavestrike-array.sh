@@ -49,4 +49,9 @@ if [ -n "${WAVESTRIKE_SHARD_COUNT:-}" ]; then
   shard_args+=(--shard-count "$WAVESTRIKE_SHARD_COUNT")
 fi
 
+# The run's id (submit.sh --run-id): every task of the night carries the same one.
+if [ -n "${WAVESTRIKE_RUN_ID:-}" ]; then
+  shard_args+=(--run-id "$WAVESTRIKE_RUN_ID")
+fi
+
 exec "$bin" run "$pipeline" --out "$out" "${shard_args[@]}" --threads "${SLURM_CPUS_PER_TASK:-1}" --quiet

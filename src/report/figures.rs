@@ -15,7 +15,7 @@ use plotters::style::{register_font, FontStyle};
 use rayon::prelude::*;
 
 use crate::config::Pipeline;
-use crate::sinks::atomic::write_atomic;
+use crate::sinks::figure_io::{write_png_svg, Drawing, PngEncoding};
 use crate::sinks::summary::{CaseSummary, Summary};
 use crate::sinks::SinkError;
 use crate::slope::SlopePdf;
@@ -222,52 +222,12 @@ pub fn write_figures(
     Ok(files)
 }
 
-/// Something drawable on any plotters backend.
-trait Figure {
-    fn size(&self) -> (u32, u32);
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
-}
-
 fn err<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
-fn write_figure<F: Figure>(root: &Path, stem: &str, fig: &F) -> Result<Vec<String>, SinkError> {
-    let (w, h) = fig.size();
-    let fail = |m: String| SinkError::format("figures", format!("{stem}: {m}"));
-    let mut rgb = vec![0u8; (w as usize) * (h as usize) * 3];
-    {
-        let area = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        area.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        fig.draw(&area).map_err(fail)?;
-        area.present().map_err(|e| fail(e.to_string()))?;
-    }
-    let mut png_bytes = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut png_bytes, w, h);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        // Default, not Best: the same size here (within 0.3 %) at half the time.
-        enc.set_compression(png::Compression::Default);
-        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
-        let mut writer = enc.write_header().map_err(|e| fail(e.to_string()))?;
-        writer
-            .write_image_data(&rgb)
-            .map_err(|e| fail(e.to_string()))?;
-        writer.finish().map_err(|e| fail(e.to_string()))?;
-    }
-    let mut svg = String::new();
-    {
-        let area = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-        area.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        fig.draw(&area).map_err(fail)?;
-        area.present().map_err(|e| fail(e.to_string()))?;
-    }
-    let png_rel = format!("{FIGURES_DIR}/{stem}.png");
-    let svg_rel = format!("{FIGURES_DIR}/{stem}.svg");
-    write_atomic(&root.join(&png_rel), &png_bytes)?;
-    write_atomic(&root.join(&svg_rel), svg.as_bytes())?;
-    Ok(vec![png_rel, svg_rel])
+fn write_figure<F: Drawing>(root: &Path, stem: &str, fig: &F) -> Result<Vec<String>, SinkError> {
+    write_png_svg(root, FIGURES_DIR, stem, fig, PngEncoding::Compact)
 }
 
 /// Grid of panels for `n` items: up to three columns.
@@ -324,7 +284,7 @@ fn spdf_figure() -> Result<SpdfFigure, SinkError> {
     Ok(SpdfFigure { curves })
 }
 
-impl Figure for SpdfFigure {
+impl Drawing for SpdfFigure {
     fn size(&self) -> (u32, u32) {
         (900, 600)
     }
@@ -493,7 +453,7 @@ fn histogram(x: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (edges, dens)
 }
 
-impl Figure for RPdfFigure {
+impl Drawing for RPdfFigure {
     fn size(&self) -> (u32, u32) {
         panel_size(self.panels.len())
     }
@@ -649,7 +609,7 @@ fn quantile_figure(c: &CaseSummary, clearance_m: f64) -> QuantileFigure {
     }
 }
 
-impl Figure for QuantileFigure {
+impl Drawing for QuantileFigure {
     fn size(&self) -> (u32, u32) {
         (1000, 650)
     }
@@ -786,7 +746,7 @@ fn slope_figure(pipeline: &Pipeline, c: &CaseSummary, d: &CaseDrifts) -> SlopeFi
     }
 }
 
-impl Figure for SlopeFigure {
+impl Drawing for SlopeFigure {
     fn size(&self) -> (u32, u32) {
         panel_size(self.panels.len())
     }

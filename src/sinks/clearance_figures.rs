@@ -18,8 +18,8 @@ use std::sync::OnceLock;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::atomic::{write_atomic, AtomicFile};
 use super::clearance::ClearanceRow;
+use super::figure_io::{write_png_svg, Drawing, PngEncoding};
 use super::SinkError;
 use crate::config::Pipeline;
 use crate::sweep::{format_coordinate, SWEEP_FIELDS};
@@ -402,6 +402,14 @@ impl Figure<'_> {
         let cols = (n as f64).sqrt().ceil() as usize;
         (n.div_ceil(cols), cols)
     }
+
+    /// Write `figures/<stem>.png` and `.svg`; returns their paths relative to `root`.
+    fn write(&self, root: &Path) -> Result<Vec<String>, SinkError> {
+        write_png_svg(root, "figures", &self.stem, self, PngEncoding::CrateDefault)
+    }
+}
+
+impl Drawing for Figure<'_> {
     fn size(&self) -> (u32, u32) {
         let (rows, cols) = self.grid();
         (
@@ -410,7 +418,6 @@ impl Figure<'_> {
         )
     }
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        root.fill(&WHITE).map_err(text_err)?;
         let body = root
             .titled(&self.title, (FONT_FAMILY, 20))
             .map_err(text_err)?;
@@ -420,41 +427,7 @@ impl Figure<'_> {
         for (area, panel) in panels.split_evenly((rows, cols)).iter().zip(&self.panels) {
             draw_panel(area, panel)?;
         }
-        draw_colorbar(&bar, &self.colorbar_label, self.range, self.contour)?;
-        root.present().map_err(text_err)
-    }
-
-    /// Write `figures/<stem>.png` and `.svg`; returns their paths relative to `root`.
-    fn write(&self, root: &Path) -> Result<Vec<String>, SinkError> {
-        let (w, h) = self.size();
-        let fail = |e: String| SinkError::format("figures", format!("{}: {e}", self.stem));
-        let mut rgb = vec![0u8; w as usize * h as usize * 3];
-        {
-            let area = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-            self.draw(&area).map_err(fail)?;
-        }
-        let png_rel = format!("figures/{}.png", self.stem);
-        let png_path = root.join(&png_rel);
-        let mut file = AtomicFile::create(&png_path)?;
-        {
-            let mut enc = png::Encoder::new(&mut file, w, h);
-            enc.set_color(png::ColorType::Rgb);
-            enc.set_depth(png::BitDepth::Eight);
-            let png_err =
-                |e: png::EncodingError| SinkError::format("figures", format!("{png_rel}: {e}"));
-            let mut writer = enc.write_header().map_err(png_err)?;
-            writer.write_image_data(&rgb).map_err(png_err)?;
-            writer.finish().map_err(png_err)?;
-        }
-        file.commit()?;
-        let mut svg = String::new();
-        {
-            let area = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-            self.draw(&area).map_err(fail)?;
-        }
-        let svg_rel = format!("figures/{}.svg", self.stem);
-        write_atomic(&root.join(&svg_rel), svg.as_bytes())?;
-        Ok(vec![png_rel, svg_rel])
+        draw_colorbar(&bar, &self.colorbar_label, self.range, self.contour)
     }
 }
 

@@ -4,6 +4,7 @@
 pub mod atomic;
 pub mod clearance;
 pub mod clearance_figures;
+pub mod figure_io;
 pub mod mcap;
 pub mod mcap_writer;
 pub mod parquet;

@@ -1,0 +1,75 @@
+//! The one PNG + SVG writer of every figure (the run's report figures and a sweep's clearance
+//! maps): draw the figure twice, on an RGB buffer and on an SVG string, and write both atomically.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::atomic::write_atomic;
+use super::SinkError;
+
+/// Something drawable on any plotters backend. The writer fills the area white before `draw`
+/// and presents it after.
+pub trait Drawing {
+    /// Width and height in pixels (the SVG uses the same numbers).
+    fn size(&self) -> (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+/// How the PNG is encoded (the bytes differ, the image does not).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PngEncoding {
+    /// The best of the five filters per row, zlib's default level: the report's figures (about
+    /// as small as `Best` at half its time).
+    Compact,
+    /// The png crate's defaults, `Sub` on every row and fast compression: the clearance maps,
+    /// whose bytes were pinned (tests/golden.rs) before the two writers were merged.
+    CrateDefault,
+}
+
+/// Write `<root>/<dir>/<stem>.png` and `.svg`; returns their paths relative to `root`.
+pub fn write_png_svg<F: Drawing>(
+    root: &Path,
+    dir: &str,
+    stem: &str,
+    fig: &F,
+    encoding: PngEncoding,
+) -> Result<Vec<String>, SinkError> {
+    let (w, h) = fig.size();
+    let fail = |m: String| SinkError::format("figures", format!("{stem}: {m}"));
+    let mut rgb = vec![0u8; (w as usize) * (h as usize) * 3];
+    {
+        let area = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        area.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+        fig.draw(&area).map_err(fail)?;
+        area.present().map_err(|e| fail(e.to_string()))?;
+    }
+    let mut png_bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut png_bytes, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        if encoding == PngEncoding::Compact {
+            enc.set_compression(png::Compression::Default);
+            enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+        }
+        let mut writer = enc.write_header().map_err(|e| fail(e.to_string()))?;
+        writer
+            .write_image_data(&rgb)
+            .map_err(|e| fail(e.to_string()))?;
+        writer.finish().map_err(|e| fail(e.to_string()))?;
+    }
+    let mut svg = String::new();
+    {
+        let area = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        area.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+        fig.draw(&area).map_err(fail)?;
+        area.present().map_err(|e| fail(e.to_string()))?;
+    }
+    let png_rel = format!("{dir}/{stem}.png");
+    let svg_rel = format!("{dir}/{stem}.svg");
+    write_atomic(&root.join(&png_rel), &png_bytes)?;
+    write_atomic(&root.join(&svg_rel), svg.as_bytes())?;
+    Ok(vec![png_rel, svg_rel])
+}

@@ -3,6 +3,10 @@
 //! Every output is written to a hidden temporary name in the same directory, flushed and synced,
 //! then renamed over the final name. A killed or failed write leaves at most a `.*.tmp` file,
 //! never a truncated file under the final name, and never touches what was there before.
+//!
+//! Why not `tempfile::NamedTempFile::persist`: it does not sync before the rename, and its random
+//! `.tmpXXXXXX` names do not match `.*.tmp`, the pattern by which `wavestrike verify` tells a
+//! killed write's leftover from a foreign file.
 
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};

@@ -6,18 +6,36 @@
 //! compare every pair of cases that differ in one parameter only (n, σ or V), which for the paper's
 //! pipeline are exactly the paper's comparisons (Case 2 vs 1, Case 3 vs 1, Case 4 vs 1).
 
-use crate::sinks::summary::{CaseSummary, DepthSummary, Summary};
+use std::fmt::Write as _;
+
+use crate::config::Pipeline;
+use crate::pipeline::RunResult;
+use crate::sinks::summary::{CaseInput, CaseSummary, DepthSummary, Summary};
 
 use super::paper::{matching_case, same_parameter, PAPER_CLEARANCE_M};
-use super::{fmt_m, fmt_num, CaseDrifts};
+use super::{fmt_m, fmt_num, CaseDrifts, DriftTable};
 
-/// Medians of two cases differing only in n count as "≈" (item 4) within this factor. The paper's
-/// own Case 2 / Case 1 medians differ by at most 6 % (52.5 vs 55.0 m).
+/// Medians of two cases differing only in n count as "≈" (item 4) within this factor.
+///
+/// The one rule for item 4, used by `report.md` and the calibration report alike (the calibration
+/// report's own copy used ×1.25). The paper states the finding only through its Table 1: Case 2
+/// (n = 100) medians are within 6 % of Case 1's at every depth (52.5 vs 55.0 m at 250 m), while
+/// the Case 3 medians the paper reads as "larger" are only ×1.24 and ×1.19 above Case 1's at 200
+/// and 250 m (42.0 vs 34.0 m, 62.5 vs 52.5 m). The tighter ×1.2 of the two rules is the one that
+/// does not call the paper's own ">" at 200 m an "≈"; ×1.25 would.
 pub const MEDIAN_SIMILARITY_FACTOR: f64 = 1.2;
 
 /// Item 6 ("r only weakly dependent on slope") holds when q0.05 / q0.95 ≥ this at every depth
-/// ≥ 91.4 m. The paper's consistent cells there have q0.05/q0.95 ≥ 0.47; a drift proportional to
-/// the entry tilt would give ≈ μ(s0.05)/μ(s0.95) ≈ 2.6°/41° ≈ 0.06 for Case 1.
+/// ≥ [`DEEP_M`] (91.4 m). The paper's consistent cells there have q0.05/q0.95 ≥ 0.47; a drift
+/// proportional to the entry tilt would give ≈ μ(s0.05)/μ(s0.95) ≈ 2.6°/41° ≈ 0.06 for Case 1.
+///
+/// The one rule for item 6, used by `report.md` and the calibration report alike (the calibration
+/// report's own copy judged it from 150 m, as q0.95/q0.05 < 2.5, the same ratio). "At depth" is
+/// the paper's deep water: it calls 12.2 m "very shallow water", 12.2-91.4 m "shallow water"
+/// ("to extend the bomb breaching technology from very shallow water (12.2 m depth) to shallow
+/// water (12.2 m - 91.4 m)"), and has the r-PDF turn "negatively skewed as the depth exceeding
+/// 91.4 m", so the finding starts at 91.4 m, where the paper's own cells already hold it (Case 4:
+/// 5.30/10.97 = 0.48); 150 m has no support in the text.
 pub const WEAK_SLOPE_DEPENDENCE_RATIO: f64 = 0.4;
 
 /// Item 7: |r| of the μ = 0 member must not exceed this (it is 0 by symmetry).
@@ -75,6 +93,67 @@ pub fn check_findings(summary: &Summary, cases: &[CaseDrifts]) -> Vec<Finding> {
         finding_7(summary, cases),
         finding_8(summary),
     ]
+}
+
+/// Check items 1-8 against a whole run held in memory (the calibration's confirmation run): the
+/// same summary and drift tables a run's `report.md` is judged from.
+pub fn check_run_findings(pipeline: &Pipeline, run: &RunResult) -> Vec<Finding> {
+    let inputs: Vec<CaseInput> = run
+        .cases
+        .iter()
+        .enumerate()
+        .map(|(ci, c)| CaseInput {
+            case_index: ci,
+            members: c.members.len() as u32,
+            failed_members: c
+                .members
+                .iter()
+                .filter(|m| m.stop_reason.is_quarantined())
+                .count() as u32,
+            covered_probability: c.ensemble.covered_probability,
+            statistics: &c.statistics,
+        })
+        .collect();
+    let summary = Summary::build(pipeline, &inputs);
+    let depths = pipeline.depths_m().len();
+    let tables: Vec<DriftTable> = run
+        .cases
+        .iter()
+        .map(|c| DriftTable::from_case(c, depths))
+        .collect();
+    let drifts: Vec<CaseDrifts> = tables
+        .iter()
+        .zip(&run.cases)
+        .enumerate()
+        .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
+        .collect();
+    check_findings(&summary, &drifts)
+}
+
+/// The findings' explanation (with the thresholds) and their table, as `report.md` and the
+/// calibration report print them.
+pub fn findings_markdown(found: &[Finding]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Each finding is checked by code against this run's numbers; \"not checked\" means the run lacks the cases or depths it needs. Cases are identified by their parameters (Case 1 = V 300 m/s, n 2, σ 0.2), and items 3, 4 and 8 compare every pair of cases that differ in one parameter only. Thresholds: item 4 \"≈\" = within ×/÷ {}; item 6 q0.05/q0.95 ≥ {}; item 7 |r| ≤ {:.0e} m.\n",
+        MEDIAN_SIMILARITY_FACTOR, WEAK_SLOPE_DEPENDENCE_RATIO, ZERO_SLOPE_DRIFT_TOLERANCE_M
+    );
+    let _ = writeln!(
+        s,
+        "| # | finding | verdict | deciding numbers |\n|---|---|---|---|"
+    );
+    for f in found {
+        let _ = writeln!(
+            s,
+            "| {} | {} | **{}** | {} |",
+            f.number,
+            f.statement,
+            f.verdict.label(),
+            f.evidence.replace('|', "\\|")
+        );
+    }
+    s
 }
 
 fn at_depth(c: &CaseSummary, depth_m: f64) -> Option<&DepthSummary> {

@@ -594,27 +594,7 @@ fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -
     // Findings.
     let found = check_findings(summary, cases);
     let _ = writeln!(s, "## The paper's qualitative findings (model.md §5.3)\n");
-    let _ = writeln!(
-        s,
-        "Each finding is checked by code against this run's numbers; \"not checked\" means the run lacks the cases or depths it needs. Cases are identified by their parameters (Case 1 = V 300 m/s, n 2, σ 0.2), and items 3, 4 and 8 compare every pair of cases that differ in one parameter only. Thresholds: item 4 \"≈\" = within ×/÷ {}; item 6 q0.05/q0.95 ≥ {}; item 7 |r| ≤ {:.0e} m.\n",
-        findings::MEDIAN_SIMILARITY_FACTOR,
-        findings::WEAK_SLOPE_DEPENDENCE_RATIO,
-        findings::ZERO_SLOPE_DRIFT_TOLERANCE_M
-    );
-    let _ = writeln!(
-        s,
-        "| # | finding | verdict | deciding numbers |\n|---|---|---|---|"
-    );
-    for f in &found {
-        let _ = writeln!(
-            s,
-            "| {} | {} | **{}** | {} |",
-            f.number,
-            f.statement,
-            f.verdict.label(),
-            f.evidence.replace('|', "\\|")
-        );
-    }
+    s.push_str(&findings::findings_markdown(&found));
     s.push('\n');
 
     // Plain statement.

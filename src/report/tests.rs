@@ -266,6 +266,28 @@ fn finding_5_checks_q95_against_the_clearance_at_both_ends() {
     assert_eq!(verdict_of(&s, 5), Verdict::NotApplicable);
 }
 
+/// The one rule set's boundaries (the doc comments of findings.rs): item 4's "≈" is ×1.2 (the
+/// calibration report's old copy allowed ×1.25), and item 6 starts at 91.4 m (the old copy: 150 m).
+#[test]
+fn finding_4_allows_1_2_and_finding_6_starts_at_91_4_m() {
+    // Case 2's median at 150 m ×1.22 of Case 1's 18.0 m: inside ×1.25, outside ×1.2.
+    let mut s = paper_like(1.0);
+    depth_mut(&mut s, 1, 150.0).q50_m = Some(18.0 * 1.22);
+    assert_eq!(verdict_of(&s, 4), Verdict::Fails);
+    depth_mut(&mut s, 1, 150.0).q50_m = Some(18.0 * 1.18);
+    assert_eq!(verdict_of(&s, 4), Verdict::Holds);
+    // Case 4 at 91.4 m with q0.05/q0.95 = 3.0/10.97 = 0.27 and the paper's values from 150 m.
+    let mut s = paper_like(1.0);
+    depth_mut(&mut s, 3, 91.4).q05_m = Some(3.0);
+    let f = check_findings(&s, &[]);
+    assert_eq!(find(&f, 6).verdict, Verdict::Fails);
+    assert!(
+        find(&f, 6).evidence.contains("case4: q0.05/q0.95 = 3/11 = 0.273 at 91.4 m"),
+        "{}",
+        find(&f, 6).evidence
+    );
+}
+
 #[test]
 fn finding_6_fails_when_the_drift_scales_with_the_slope() {
     let mut s = paper_like(1.0);
@@ -391,8 +413,17 @@ fn report_shows_ours_paper_and_ratio_and_marks_inconsistent_cells() {
     assert!(text.contains(
         "| 1 | median drift q0.5 increases monotonically with depth in every case | **holds** |"
     ));
-    // No run-specific text: rendering twice gives the same bytes.
-    assert_eq!(text, render_report(&pipeline, &s, &[]));
+    // Findings 4 and 6 on the paper's own numbers, worked by hand from Tables 1-3: Case 2/Case 1
+    // medians farthest from 1 at 50 m (1.8/1.7 = 1.06), Case 3/Case 1 smallest at 250 m
+    // (62.5/52.5 = 1.19); the smallest q0.05/q0.95 at ≥ 91.4 m is Case 1's at 150 m (10.5/22.5).
+    assert!(
+        text.contains("| **holds** | case2 (n = 100) vs case1 (n = 2): ratio of medians farthest from 1 1.06 at 50 m (6 depths); case3 (σ = 1) vs case1 (σ = 0.2): smallest ratio of medians 1.19 at 250 m (6 depths) |"),
+        "{text}"
+    );
+    assert!(
+        text.contains("| **holds** | smallest q0.05/q0.95 at ≥ 91.4 m: 0.467 (case1, 150 m) |"),
+        "{text}"
+    );
 }
 
 fn literal_pipeline() -> crate::config::Pipeline {

@@ -1,0 +1,445 @@
+//! Calibration of the model's unpublished choices (model.md §4) against a table of observed drift
+//! quantiles (issue 9): `wavestrike calibrate`.
+//!
+//! The knobs are TOML key paths of the pipeline (`model.k_cm`, `body.mass_kg`, …) freed within
+//! the bounds of a `[calibration]` section; every evaluation edits the pipeline's TOML table,
+//! re-validates it as a pipeline and runs it with [`pipeline::run`] (parallel over members).
+//!
+//! Objective. For every reference cell c (case matched by (V, n, σ), depth, quantile level) the
+//! error is e_c = |ln(model_c / reference_c)|; a quantile the model cannot produce (depth not
+//! reached) counts as [`UNREACHED_ERROR`]. The report gives the median and the maximum of e_c; the
+//! search minimises the smooth-enough combination J = mean(e) + w · max(e) (w =
+//! `max_weight`, default 0.5): the mean pulls every cell, the max term stops the search from
+//! buying a good median with one cell far off.
+//!
+//! Search (deterministic for a seed, whatever the thread count): differential evolution
+//! (DE/current-to-best/1/bin, ChaCha8Rng) in the unit cube of the knob bounds on a coarse ensemble
+//! (`coarse_intervals`), started from a population that contains the pipeline's own knob values;
+//! then a Nelder-Mead polish at `polish_intervals`; then one confirmation run at the pipeline's
+//! full ensemble, whose numbers are the ones reported and written into the calibrated pipeline.
+//!
+//! Layout: [`knobs`] (the `[calibration]` schema, its validation and the knob table),
+//! [`reference`] (the reference table and the objective), [`optimise`] (DE, Nelder-Mead), this
+//! file (the problem and the driver), [`toml_writer`] (the calibrated pipeline) and [`report`]
+//! (the calibration report).
+
+pub mod knobs;
+pub mod optimise;
+pub mod reference;
+pub mod report;
+pub mod toml_writer;
+
+pub use knobs::*;
+pub use optimise::*;
+pub use reference::*;
+pub use report::report_markdown;
+pub use toml_writer::calibrated_pipeline_toml;
+
+use crate::config::{ConfigError, Pipeline};
+use crate::pipeline::{self, RunOptions, RunResult};
+
+use toml_writer::set_path;
+
+/// A calibration failure.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationError {
+    #[error("{file}: line {line}: {message}")]
+    Reference {
+        file: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    #[error("{file}: {message}")]
+    Setup { file: String, message: String },
+    #[error("starting the worker threads: {0}")]
+    Threads(#[from] rayon::ThreadPoolBuildError),
+    #[error("writing the calibrated pipeline: {0}")]
+    Serialize(String),
+}
+
+pub use crate::report::paper::Quantile;
+
+/// Issue 9's targets for a fit: median cell error ≤ ×1.15, every cell within ×2.0.
+pub const FIT_MEDIAN_TARGET: f64 = 1.15;
+pub const FIT_MAX_TARGET: f64 = 2.0;
+/// Issue 20's targets for the physical preset: median ≤ ×1.25, every cell within ×3.0.
+pub const PHYSICAL_MEDIAN_TARGET: f64 = 1.25;
+pub const PHYSICAL_MAX_TARGET: f64 = 3.0;
+
+/// Which knob classes a run frees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Freed {
+    All,
+    PaperBounded,
+    /// Paper-bounded and physical knobs: never a fit multiplier or a fit-only exponent.
+    Physical,
+}
+
+impl Freed {
+    /// Whether a knob of `class` is free.
+    pub fn frees(self, class: KnobClass) -> bool {
+        match self {
+            Freed::All => true,
+            Freed::PaperBounded => class == KnobClass::PaperBounded,
+            Freed::Physical => matches!(class, KnobClass::PaperBounded | KnobClass::Physical),
+        }
+    }
+
+    /// The calibrated pipeline's headline comment.
+    fn headline(self, base: &str) -> String {
+        match self {
+            Freed::Physical => format!("a CALIBRATED PHYSICAL PRESET of {base}: eqs 8-12 as printed (k_cd = k_cl = k_cm = k_cm_tail = 1) with the physically argued terms of model.md §2.6a and §2.7 (c) fitted to the reference."),
+            _ => format!("a CALIBRATED FIT of {base} — not the paper's published model."),
+        }
+    }
+
+    /// The report's opening paragraph.
+    fn report_intro(self) -> &'static str {
+        match self {
+            Freed::Physical => "**This preset keeps eqs 8-12 as printed** (no multiplier, no fit-only exponent) and adds what the paper's wording implies but its equations leave out (model.md §2.6a, A22): the lift acting at a centre of pressure aft of the centre of mass, pitch damping, and the slam of the slanted surface as an impulse along its normal (§2.7 option (c)). Those knobs, and the entry and body knobs the paper bounds, were fitted to the paper's own tables by `wavestrike calibrate --free physical`; each fitted value is set against its documented range below.",
+            _ => "**This preset is a fit**, not the paper's model: the paper does not publish the choices that decide its numbers (model.md §4), so `wavestrike calibrate` fitted them to the paper's own tables. The default model is the physical preset (`pipelines/wave-effect-paper-physical.toml`), not this fit.",
+        }
+    }
+
+    /// The (median, max) cell-error factors a preset of this kind aims for: issue 9's for fits
+    /// (×1.15, ×2.0), issue 20's for the physical preset (×1.25, ×3.0).
+    pub fn targets(self) -> (f64, f64) {
+        match self {
+            Freed::Physical => (PHYSICAL_MEDIAN_TARGET, PHYSICAL_MAX_TARGET),
+            _ => (FIT_MEDIAN_TARGET, FIT_MAX_TARGET),
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Freed::All => "all",
+            Freed::PaperBounded => "paper-bounded",
+            Freed::Physical => "physical",
+        }
+    }
+}
+
+/// One evaluation of the model against the reference.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    pub model_m: Vec<Option<f64>>,
+    pub errors: Vec<f64>,
+    pub objective: f64,
+    pub median: f64,
+    pub max: f64,
+}
+
+/// A calibration problem: base pipeline, reference, freed knobs.
+pub struct Problem {
+    pub base: Pipeline,
+    base_table: toml::Table,
+    pub config: CalibrationConfig,
+    pub knobs: Vec<FreeKnob>,
+    pub reference: ReferenceTable,
+    pub reference_name: String,
+    pub reference_sha256: String,
+    slots: Vec<CellSlot>,
+    pub threads: Option<usize>,
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+impl Problem {
+    /// Build the problem. `config` overrides the pipeline's own `[calibration]` when given.
+    pub fn new(
+        base: Pipeline,
+        config: Option<CalibrationConfig>,
+        reference_csv: &str,
+        reference_name: &str,
+        freed: Freed,
+        threads: Option<usize>,
+    ) -> Result<Problem, CalibrationError> {
+        let config = match config.or_else(|| base.file.calibration.clone()) {
+            Some(c) => c,
+            None => {
+                return Err(CalibrationError::Setup {
+                    file: base.source_name.clone(),
+                    message:
+                        "no [calibration] section (in the pipeline or given with --calibration)"
+                            .into(),
+                })
+            }
+        };
+        validate_config(&config, &base.source_name)?;
+        let reference = ReferenceTable::from_csv(reference_csv, reference_name)?;
+        let slots = match_cells(&base, &reference, reference_name)?;
+        let base_table: toml::Table =
+            toml::from_str(&base.source_toml).map_err(|e| CalibrationError::Setup {
+                file: base.source_name.clone(),
+                message: e.to_string(),
+            })?;
+        let knobs: Vec<FreeKnob> = config
+            .knobs
+            .iter()
+            .filter_map(|k| {
+                let info = knob_info(&k.name).expect("validated");
+                freed.frees(info.class).then(|| FreeKnob {
+                    info,
+                    lower: k.lower,
+                    upper: k.upper,
+                    log_scale: k.log_scale,
+                    start: knob_value(&base, &k.name).expect("every catalogue knob has a value"),
+                })
+            })
+            .collect();
+        if knobs.is_empty() {
+            return Err(CalibrationError::Setup {
+                file: base.source_name.clone(),
+                message: format!(
+                    "no knob of class `{}` is listed in [calibration] knobs",
+                    freed.label()
+                ),
+            });
+        }
+        let problem = Problem {
+            base,
+            base_table,
+            config,
+            knobs,
+            reference,
+            reference_name: reference_name.to_string(),
+            reference_sha256: sha256_hex(reference_csv.as_bytes()),
+            slots,
+            threads,
+        };
+        // Both corners of the box must be valid pipelines (bounds vs. coupled checks such as
+        // |cm_cv_offset_m| <= length_m / 2): fail now, naming the key path, not mid-search.
+        for corner in [0.0, 1.0] {
+            let x = vec![corner; problem.knobs.len()];
+            problem.pipeline_at(&x, None)?;
+        }
+        Ok(problem)
+    }
+
+    /// Knob values (physical units) of a unit-cube point.
+    pub fn values(&self, x: &[f64]) -> Vec<f64> {
+        self.knobs
+            .iter()
+            .zip(x)
+            .map(|(k, &u)| k.to_value(u))
+            .collect()
+    }
+
+    /// The unit-cube point of the pipeline's own knob values (clamped into the bounds).
+    pub fn start_point(&self) -> Vec<f64> {
+        self.knobs.iter().map(|k| k.to_unit(k.start)).collect()
+    }
+
+    /// The TOML table of the pipeline at knob values `values`.
+    fn table_at_values(&self, values: &[f64]) -> toml::Table {
+        let mut t = self.base_table.clone();
+        for (k, &v) in self.knobs.iter().zip(values) {
+            set_path(&mut t, k.info.name, toml::Value::Float(v));
+        }
+        t
+    }
+
+    /// The pipeline at unit point x, with every quadrature case at `intervals` (None = as written).
+    pub fn pipeline_at(
+        &self,
+        x: &[f64],
+        intervals: Option<u32>,
+    ) -> Result<Pipeline, CalibrationError> {
+        let mut t = self.table_at_values(&self.values(x));
+        // Evaluation runs write nothing: keep no trajectories in memory.
+        set_path(&mut t, "outputs.mcap.enabled", toml::Value::Boolean(false));
+        if let Some(k) = intervals {
+            if let Some(toml::Value::Array(cases)) = t.get_mut("cases") {
+                for c in cases.iter_mut().filter_map(|c| c.as_table_mut()) {
+                    if c.contains_key("monte_carlo_members") {
+                        c.insert(
+                            "monte_carlo_members".into(),
+                            toml::Value::Integer(k as i64 + 1),
+                        );
+                    } else {
+                        c.insert("intervals".into(), toml::Value::Integer(k as i64));
+                    }
+                }
+            }
+        }
+        let text = toml::to_string(&t).map_err(|e| CalibrationError::Serialize(e.to_string()))?;
+        Ok(Pipeline::from_toml(&text, &self.base.source_name)?)
+    }
+
+    /// Run the pipeline at x and compare with the reference.
+    pub fn evaluate(
+        &self,
+        x: &[f64],
+        intervals: Option<u32>,
+    ) -> Result<(Evaluation, RunResult), CalibrationError> {
+        let p = self.pipeline_at(x, intervals)?;
+        let run = pipeline::run(
+            &p,
+            &RunOptions {
+                threads: self.threads,
+                ..Default::default()
+            },
+        )?;
+        let model_m: Vec<Option<f64>> = self
+            .reference
+            .cells
+            .iter()
+            .zip(&self.slots)
+            .map(|(c, s)| {
+                c.quantile
+                    .of(&run.cases[s.case_index].statistics[s.depth_index])
+            })
+            .collect();
+        let reference: Vec<f64> = self.reference.cells.iter().map(|c| c.value_m).collect();
+        let errors = cell_errors(&model_m, &reference);
+        let (median, mean, max) = summarise(&errors);
+        Ok((
+            Evaluation {
+                model_m,
+                errors,
+                objective: mean + self.config.max_weight * max,
+                median,
+                max,
+            },
+            run,
+        ))
+    }
+
+    fn objective_at(&self, x: &[f64], intervals: Option<u32>) -> f64 {
+        match self.evaluate(x, intervals) {
+            Ok((e, _)) => e.objective,
+            // Every corner was validated, so this is a run that cannot start: worst possible.
+            Err(_) => f64::INFINITY,
+        }
+    }
+}
+
+/// What a calibration produced.
+pub struct Outcome {
+    pub freed: Freed,
+    /// Unit point and knob values of the result.
+    pub x: Vec<f64>,
+    pub values: Vec<f64>,
+    /// The pipeline's own knob values at the full ensemble (D0 for the paper).
+    pub start: Evaluation,
+    pub coarse_objective: f64,
+    pub polish_objective: f64,
+    /// The result at the full ensemble: these numbers are reported.
+    pub confirm: Evaluation,
+    /// The pipeline at the result (full ensemble) and its run: the findings are judged on these.
+    pub confirm_pipeline: Pipeline,
+    pub confirm_run: RunResult,
+    pub evaluations: u64,
+}
+
+/// Run the search: DE on the coarse ensemble, Nelder-Mead polish, confirmation at full size.
+pub fn calibrate(
+    problem: &Problem,
+    freed: Freed,
+    progress: bool,
+) -> Result<Outcome, CalibrationError> {
+    let cfg = &problem.config;
+    let dim = problem.knobs.len();
+    let say = |m: String| {
+        if progress {
+            eprintln!("calibrate: {m}");
+        }
+    };
+    let clock = std::time::Instant::now();
+    let (start, _) = problem.evaluate(&problem.start_point(), None)?;
+    say(format!(
+        "start (pipeline's own knobs, full ensemble): J = {:.4}, median ×{:.3}, max ×{:.3}",
+        start.objective,
+        start.median.exp(),
+        start.max.exp()
+    ));
+    let population = if cfg.population == 0 {
+        (4 * dim).max(12)
+    } else {
+        cfg.population as usize
+    };
+    let de = DeSettings {
+        population,
+        generations: cfg.generations as usize,
+        differential_weight: cfg.differential_weight,
+        crossover_rate: cfg.crossover_rate,
+        seed: cfg.seed,
+    };
+    let coarse = Some(cfg.coarse_intervals);
+    let x0 = problem.start_point();
+    let global = differential_evolution(
+        dim,
+        Some(&x0),
+        &de,
+        |x| problem.objective_at(x, coarse),
+        |g, best| {
+            say(format!(
+                "DE generation {g}/{} (I = {}, population {population}): best J = {:.4} after {} evaluations [{:.0} s]",
+                de.generations,
+                cfg.coarse_intervals,
+                best.f,
+                best.evaluations,
+                clock.elapsed().as_secs_f64()
+            ))
+        },
+    );
+    let mut evaluations = global.evaluations + 1;
+    let polish_grid = Some(cfg.polish_intervals);
+    let polished = if cfg.polish_evaluations > 0 {
+        say(format!(
+            "Nelder-Mead polish at I = {} ({} evaluations at most)",
+            cfg.polish_intervals, cfg.polish_evaluations
+        ));
+        let from_de = problem.objective_at(&global.x, polish_grid);
+        let nm = nelder_mead(&global.x, 0.05, cfg.polish_evaluations as usize, |x| {
+            problem.objective_at(x, polish_grid)
+        });
+        evaluations += nm.evaluations + 1;
+        if nm.f <= from_de {
+            nm
+        } else {
+            Optimum {
+                x: global.x.clone(),
+                f: from_de,
+                evaluations: 0,
+            }
+        }
+    } else {
+        global.clone()
+    };
+    say(format!(
+        "polish: J = {:.4} [{:.0} s]",
+        polished.f,
+        clock.elapsed().as_secs_f64()
+    ));
+    let confirm_pipeline = problem.pipeline_at(&polished.x, None)?;
+    let (confirm, confirm_run) = problem.evaluate(&polished.x, None)?;
+    evaluations += 1;
+    say(format!(
+        "confirmation at the full ensemble: J = {:.4}, median ×{:.3}, max ×{:.3} [{:.0} s, {evaluations} evaluations]",
+        confirm.objective,
+        confirm.median.exp(),
+        confirm.max.exp(),
+        clock.elapsed().as_secs_f64()
+    ));
+    Ok(Outcome {
+        freed,
+        values: problem.values(&polished.x),
+        x: polished.x,
+        start,
+        coarse_objective: global.f,
+        polish_objective: polished.f,
+        confirm,
+        confirm_pipeline,
+        confirm_run,
+        evaluations,
+    })
+}

@@ -1,0 +1,132 @@
+//! The calibrated pipeline's TOML: the base pipeline with the fitted knobs written in, renamed,
+//! `[calibration.result]` filled in, and a comment header saying what kind of preset it is.
+
+use std::fmt::Write as _;
+
+use crate::config::Pipeline;
+
+use super::{CalibrationError, CalibrationResultMeta, Freed, KnobClass, Outcome, Problem};
+
+/// Set a dotted key path in a TOML table, creating tables on the way.
+pub(super) fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) {
+    let mut parts: Vec<&str> = path.split('.').collect();
+    let last = parts.pop().expect("non-empty path");
+    let mut t = table;
+    for p in parts {
+        let entry = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if !entry.is_table() {
+            *entry = toml::Value::Table(toml::Table::new());
+        }
+        t = entry.as_table_mut().expect("just made a table");
+    }
+    t.insert(last.to_string(), value);
+}
+
+fn knob_names(problem: &Problem, class: KnobClass) -> Vec<String> {
+    problem
+        .knobs
+        .iter()
+        .filter(|k| k.info.class == class)
+        .map(|k| k.info.name.to_string())
+        .collect()
+}
+
+/// The calibrated pipeline's TOML text: the base pipeline with the fitted knobs written in,
+/// renamed, and `[calibration.result]` metadata; a comment header says it is a fit.
+pub fn calibrated_pipeline_toml(
+    problem: &Problem,
+    outcome: &Outcome,
+    name: &str,
+) -> Result<String, CalibrationError> {
+    let mut t = problem.table_at_values(&outcome.values);
+    t.insert("name".into(), toml::Value::String(name.to_string()));
+    t.insert(
+        "description".into(),
+        toml::Value::String(format!(
+            "{}: {} with {} knobs calibrated to {} (median ×{:.3}, max ×{:.3} over {} cells)",
+            match outcome.freed {
+                Freed::Physical => "PHYSICAL PRESET, eqs 8-12 as printed plus centre of pressure, pitch damping and the slam impulse",
+                _ => "FIT, not the paper's model",
+            },
+            problem.base.name(),
+            outcome.freed.label(),
+            problem.reference_name,
+            outcome.confirm.median.exp(),
+            outcome.confirm.max.exp(),
+            problem.reference.cells.len()
+        )),
+    );
+    let mut cal = problem.config.clone();
+    cal.result = Some(CalibrationResultMeta {
+        freed: outcome.freed.label().to_string(),
+        objective: outcome.confirm.objective,
+        median_abs_log_error: outcome.confirm.median,
+        max_abs_log_error: outcome.confirm.max,
+        median_factor: outcome.confirm.median.exp(),
+        max_factor: outcome.confirm.max.exp(),
+        cells: problem.reference.cells.len() as u32,
+        reference: problem.reference_name.clone(),
+        reference_sha256: problem.reference_sha256.clone(),
+        base_pipeline: problem.base.source_name.clone(),
+        base_pipeline_sha256: problem.base.hash(),
+        fit_knobs: knob_names(problem, KnobClass::Fit),
+        paper_bounded_knobs: knob_names(problem, KnobClass::PaperBounded),
+        outside_paper_knobs: knob_names(problem, KnobClass::OutsidePaper),
+        physical_knobs: knob_names(problem, KnobClass::Physical),
+        evaluations: outcome.evaluations,
+    });
+    t.insert(
+        "calibration".into(),
+        toml::Value::try_from(&cal).map_err(|e| CalibrationError::Serialize(e.to_string()))?,
+    );
+    let body = toml::to_string(&t).map_err(|e| CalibrationError::Serialize(e.to_string()))?;
+    let mut head = String::new();
+    let _ = writeln!(
+        head,
+        "# {name}: {}",
+        outcome.freed.headline(problem.base.name())
+    );
+    let _ = writeln!(
+        head,
+        "# Reference: {} (sha256 {}), {} cells ({} flagged inconsistent skipped).",
+        problem.reference_name,
+        problem.reference_sha256,
+        problem.reference.cells.len(),
+        problem.reference.skipped_inconsistent
+    );
+    let _ = writeln!(
+        head,
+        "# Objective J = mean + {} max of |ln(model/reference)| = {:.4}; median cell error x{:.3}, max x{:.3} (full ensemble).",
+        problem.config.max_weight,
+        outcome.confirm.objective,
+        outcome.confirm.median.exp(),
+        outcome.confirm.max.exp()
+    );
+    let _ = writeln!(
+        head,
+        "# Freed knobs ({}), fitted value [bounds] (class):",
+        outcome.freed.label()
+    );
+    for (k, v) in problem.knobs.iter().zip(&outcome.values) {
+        let _ = writeln!(
+            head,
+            "#   {} = {v:.6} [{}, {}] ({}; start {})",
+            k.info.name,
+            k.lower,
+            k.upper,
+            k.info.class.label(),
+            k.start
+        );
+    }
+    let _ = writeln!(
+        head,
+        "# Knobs of class `fit` are free fit parameters the paper does not constrain."
+    );
+    let _ = writeln!(head);
+    let text = head + &body;
+    // The file must load as a pipeline.
+    Pipeline::from_toml(&text, name)?;
+    Ok(text)
+}

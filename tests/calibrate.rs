@@ -225,22 +225,9 @@ fn physical_preset_keeps_the_papers_coefficients_and_is_the_default() {
     );
 }
 
-/// The physical preset's claims (median and worst cell error over the paper's 63 consistent
-/// cells) recomputed from a fresh run of it and the paper's table parsed here.
-#[test]
-fn physical_preset_claims_hold_in_a_fresh_run() {
-    let file = common::root().join("pipelines/wave-effect-paper-physical.toml");
-    let p = Pipeline::from_path(&file).unwrap();
-    let meta = p.file.calibration.clone().unwrap().result.unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("physical");
-    // The same pipeline without the full-rate MCAP (outputs do not change the numbers).
-    let copy = dir.path().join("physical.toml");
-    let text = std::fs::read_to_string(&file).unwrap() + "\n[outputs.mcap]\nenabled = false\n";
-    std::fs::write(&copy, text).unwrap();
-    common::run_pipeline(&copy, &out, &[]);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+/// Median and worst cell error over the paper's 63 consistent cells, from a run's summary.json
+/// and the paper's table parsed here (not with the crate's parser).
+fn median_and_worst(summary: &serde_json::Value) -> (f64, f64) {
     let csv = std::fs::read_to_string(common::root().join("data/paper-tables.csv")).unwrap();
     let mut errors = Vec::new();
     for line in csv.lines().skip(1).filter(|l| !l.trim().is_empty()) {
@@ -272,15 +259,106 @@ fn physical_preset_claims_hold_in_a_fresh_run() {
     }
     assert_eq!(errors.len(), 63);
     errors.sort_by(f64::total_cmp);
-    let median = errors[31];
-    let max = errors[62];
+    (errors[31].exp(), errors[62].exp())
+}
+
+/// The verdict of every finding in a markdown findings table: `| N | statement | **verdict** | … |`.
+fn verdicts(markdown: &str) -> Vec<(u32, String)> {
+    let start = markdown
+        .find("## The paper's qualitative findings")
+        .expect("a findings section");
+    markdown[start..]
+        .lines()
+        .filter_map(|l| {
+            let cells: Vec<&str> = l.split(" | ").collect();
+            let n = cells.first()?.strip_prefix("| ")?.parse().ok()?;
+            let v = cells.get(2)?.strip_prefix("**")?.strip_suffix("**")?;
+            Some((n, v.to_string()))
+        })
+        .collect()
+}
+
+/// A committed preset's claims (median and worst cell error, and the findings its calibration
+/// report lists) recomputed from a fresh `wavestrike run` of it at its own (full) ensemble: the
+/// fitted values the calibration wrote must give the numbers and verdicts its documents state.
+/// `rel_tol` is the relative agreement asked of the factors. Returns the recomputed (median,
+/// worst) factors.
+fn committed_claims_hold_in_a_fresh_run(
+    preset: &str,
+    calibration_report: &str,
+    rel_tol: f64,
+) -> (f64, f64) {
+    let file = common::root().join(preset);
+    let p = Pipeline::from_path(&file).unwrap();
+    let meta = p.file.calibration.clone().unwrap().result.unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // The same pipeline without the full-rate MCAP (outputs do not change the numbers).
+    let copy = dir.path().join("preset.toml");
+    let text = std::fs::read_to_string(&file).unwrap() + "\n[outputs.mcap]\nenabled = false\n";
+    std::fs::write(&copy, text).unwrap();
+    common::run_pipeline(&copy, &out, &[]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let (median, worst) = median_and_worst(&summary);
     assert!(
-        (median.exp() - meta.median_factor).abs() < 1e-9 * meta.median_factor,
-        "median ×{} vs the preset's ×{}",
-        median.exp(),
+        (median - meta.median_factor).abs() < rel_tol * meta.median_factor,
+        "{preset}: median ×{median} vs the preset's ×{}",
         meta.median_factor
     );
-    assert!((max.exp() - meta.max_factor).abs() < 1e-9 * meta.max_factor);
+    assert!(
+        (worst - meta.max_factor).abs() < rel_tol * meta.max_factor,
+        "{preset}: worst ×{worst} vs the preset's ×{}",
+        meta.max_factor
+    );
+    let doc = std::fs::read_to_string(common::root().join(calibration_report)).unwrap();
+    assert!(
+        doc.contains(&format!("| **×{median:.3}** | **×{worst:.3}** |")),
+        "{calibration_report} does not state median ×{median:.3}, worst ×{worst:.3}"
+    );
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let fresh = verdicts(&report);
+    assert_eq!(fresh.len(), 8, "{report}");
+    assert_eq!(
+        verdicts(&doc),
+        fresh,
+        "{calibration_report}'s findings differ from a fresh run's report.md"
+    );
+    (median, worst)
+}
+
+/// The same run gives the same numbers to rounding.
+const EXACT: f64 = 1e-9;
+/// The paper-bounded fit keeps eqs 8-12 and tumbles; the current code reproduces the median it
+/// recorded to 6e-6 (×2.40285 vs ×2.40283): members near a switch between tumbling branches move
+/// with the last digits of the integration (model.md §5.2).
+const TUMBLING: f64 = 1e-4;
+
+#[test]
+fn physical_preset_claims_hold_in_a_fresh_run() {
+    let (median, worst) = committed_claims_hold_in_a_fresh_run(
+        "pipelines/wave-effect-paper-physical.toml",
+        "docs/calibration-report-physical.md",
+        EXACT,
+    );
     // Issue 20's targets with every multiplier at 1.
-    assert!(median.exp() <= 1.25 && max.exp() <= 3.0);
+    assert!(median <= 1.25 && worst <= 3.0, "×{median}, ×{worst}");
+}
+
+#[test]
+fn calibrated_fit_claims_hold_in_a_fresh_run() {
+    committed_claims_hold_in_a_fresh_run(
+        "pipelines/wave-effect-paper-calibrated.toml",
+        "docs/calibration-report.md",
+        EXACT,
+    );
+}
+
+#[test]
+fn paper_bounded_fit_claims_hold_in_a_fresh_run() {
+    committed_claims_hold_in_a_fresh_run(
+        "pipelines/wave-effect-paper-calibrated-paper-bounded.toml",
+        "docs/calibration-report-paper-bounded.md",
+        TUMBLING,
+    );
 }

@@ -282,7 +282,9 @@ fn finding_4_allows_1_2_and_finding_6_starts_at_91_4_m() {
     let f = check_findings(&s, &[]);
     assert_eq!(find(&f, 6).verdict, Verdict::Fails);
     assert!(
-        find(&f, 6).evidence.contains("case4: q0.05/q0.95 = 3/11 = 0.273 at 91.4 m"),
+        find(&f, 6)
+            .evidence
+            .contains("case4: q0.05/q0.95 = 3/11 = 0.273 at 91.4 m"),
         "{}",
         find(&f, 6).evidence
     );

@@ -28,10 +28,10 @@ fn bench_into_empty_dir(b: &mut Bencher, dir: &Path, mut write: impl FnMut() -> 
 
 fn variant(parquet: bool, mcap: bool) -> Pipeline {
     let mut p = Pipeline::embedded_default();
-    p.file.outputs.parquet = parquet;
-    p.file.outputs.mcap.enabled = mcap;
-    p.file.outputs.report = false;
-    p.file.outputs.figures = false;
+    p.outputs.parquet = parquet;
+    p.outputs.mcap.enabled = mcap;
+    p.outputs.report = false;
+    p.outputs.figures = false;
     p
 }
 

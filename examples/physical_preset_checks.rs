@@ -60,7 +60,7 @@ fn main() -> anyhow::Result<()> {
             .unwrap_or_else(|| "pipelines/wave-effect-paper-physical.toml".into()),
     );
     let p = Pipeline::from_path(&path)?;
-    let f = &p.file;
+    let f = &p;
     let dynamics = Dynamics::new(&p.body, &f.model);
     println!("## Physics checks of `{}`\n", path.display());
 
@@ -173,7 +173,7 @@ fn main() -> anyhow::Result<()> {
 
     // Objective profiles over the physical knobs.
     let reference = std::fs::read_to_string("data/paper-tables.csv")?;
-    if p.file.calibration.is_some() {
+    if p.calibration.is_some() {
         let problem = Problem::new(
             p.clone(),
             None,

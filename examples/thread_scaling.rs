@@ -86,7 +86,7 @@ fn main() -> anyhow::Result<()> {
         Some(p) => Pipeline::from_path(p)?,
         None => Pipeline::embedded_default(),
     };
-    let outputs = &mut pipeline.file.outputs;
+    let outputs = &mut pipeline.outputs;
     outputs.mcap.enabled = false;
     outputs.parquet = false;
     outputs.report = false;

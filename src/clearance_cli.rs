@@ -149,7 +149,7 @@ pub fn build_pipeline(req: &ClearanceRequest) -> Result<Pipeline, ClearanceReque
     if !(n.is_finite() && n > 1.0) {
         return Err(refuse("peakedness", n, "a finite number > 1"));
     }
-    let relation = base.file.ensemble.wind_slope_relation;
+    let relation = base.wind_slope_relation;
     if let Err(e) = WindSeaState::resolve(req.wind_speed_mps, relation, n) {
         return Err(refuse("peakedness", n, e.to_string()));
     }
@@ -167,9 +167,7 @@ pub fn build_pipeline(req: &ClearanceRequest) -> Result<Pipeline, ClearanceReque
             ),
         ));
     }
-    let radius = req
-        .radius_m
-        .unwrap_or(base.file.statistics.clearance_radius_m);
+    let radius = req.radius_m.unwrap_or(base.statistics.clearance_radius_m);
     if !(radius.is_finite() && radius >= 0.0) {
         return Err(refuse("radius", radius, "a finite number >= 0 (m)"));
     }
@@ -230,7 +228,7 @@ pub fn build_pipeline(req: &ClearanceRequest) -> Result<Pipeline, ClearanceReque
         // calibrated values included.
         let other = BodySpec::preset(&req.body).expect("checked above");
         table.insert("body".into(), req.body.clone().into());
-        let x_cp = base.file.model.center_of_pressure_m;
+        let x_cp = base.model.center_of_pressure_m;
         if x_cp != 0.0 {
             if let Some(model) = table.get_mut("model").and_then(|m| m.as_table_mut()) {
                 model.insert(
@@ -271,7 +269,7 @@ pub fn answer(pipeline: &Pipeline, result: &RunResult, req: &ClearanceRequest) -
         .position(|&x| x == req.depth_m)
         .expect("the grid holds the asked depth");
     let s = &case_result.statistics[d];
-    let opts = &pipeline.file.statistics;
+    let opts = &pipeline.statistics;
     let interval = match case.sampling {
         Sampling::MonteCarlo { seed, .. } => {
             let drift: Vec<Option<f64>> =
@@ -294,7 +292,7 @@ pub fn answer(pipeline: &Pipeline, result: &RunResult, req: &ClearanceRequest) -
     ClearanceAnswer {
         model_pipeline: base.name().to_string(),
         model_source: base.source_name.clone(),
-        model_description: base.file.description.clone(),
+        model_description: base.description.clone(),
         body: pipeline.body.name.clone(),
         body_description: pipeline.body.description.clone(),
         impact_speed_mps: case.impact_speed_mps,
@@ -481,18 +479,18 @@ mod tests {
         r.body = "mk82".into();
         let p = build_pipeline(&r).unwrap();
         // The centre of pressure keeps its fraction of the body length; nothing else moves.
-        let x_cp = base.file.model.center_of_pressure_m * 2.22 / base.body.length_m;
-        assert!((p.file.model.center_of_pressure_m - x_cp).abs() < 1e-12);
+        let x_cp = base.model.center_of_pressure_m * 2.22 / base.body.length_m;
+        assert!((p.model.center_of_pressure_m - x_cp).abs() < 1e-12);
         assert_eq!(
             ModelSwitches {
-                center_of_pressure_m: base.file.model.center_of_pressure_m,
-                ..p.file.model.clone()
+                center_of_pressure_m: base.model.center_of_pressure_m,
+                ..p.model.clone()
             },
-            base.file.model
+            base.model
         );
-        assert_eq!(p.file.integrator, base.file.integrator);
-        assert_eq!(p.file.stopping, base.file.stopping);
-        assert_eq!(p.file.seed, base.file.seed);
+        assert_eq!(p.integrator, base.integrator);
+        assert_eq!(p.stopping, base.stopping);
+        assert_eq!(p.seed, base.seed);
         assert_eq!(p.body, BodySpec::preset("mk82").unwrap());
         assert_eq!(p.cases.len(), 1);
         let c = &p.cases[0];
@@ -504,6 +502,6 @@ mod tests {
         // The default's own body stays as the pipeline has it (calibrated values included).
         let own = build_pipeline(&request()).unwrap();
         assert_eq!(own.body, base.body);
-        assert_eq!(own.file.model, base.file.model);
+        assert_eq!(own.model, base.model);
     }
 }

@@ -22,6 +22,5 @@ pub mod sinks;
 pub mod slicing;
 pub mod slope;
 pub mod stats;
-pub mod sweep;
 pub mod trajectory_cli;
 pub mod verify;

@@ -666,7 +666,7 @@ fn merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputE
     let manifest = Manifest {
         pipeline: pipeline.name().to_string(),
         pipeline_sha256: pipeline.hash(),
-        seed: pipeline.file.seed,
+        seed: pipeline.seed,
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
         shard_count,
         complete: completed.len() as u32 == shard_count,
@@ -768,7 +768,7 @@ pub fn write_run(
         clock.time("summary", || Ok(summary.write(&dir.path(SUMMARY_FILE))?))?;
         files.push(SUMMARY_FILE.to_string());
         table = summary.table();
-        let outputs = &pipeline.file.outputs;
+        let outputs = &pipeline.outputs;
         if outputs.report || outputs.figures {
             let depths = pipeline.depths_m().len();
             let tables: Vec<DriftTable> = result
@@ -797,13 +797,13 @@ pub fn write_run(
                 })?);
             }
         }
-        if pipeline.file.sweep.is_some() {
+        if pipeline.sweep.is_some() {
             let stats: Vec<&[_]> = result.cases.iter().map(|c| &c.statistics[..]).collect();
             files.extend(clearance_outputs(dir, pipeline, &stats, &mut clock)?);
         }
         whole_summary = Some(summary);
     }
-    if pipeline.file.outputs.parquet {
+    if pipeline.outputs.parquet {
         clock.time("parquet", || {
             files.extend(parquet::write_shard(&dir.root, pipeline, &result)?);
             if let Some(summary) = &whole_summary {
@@ -813,7 +813,7 @@ pub fn write_run(
         })?;
     }
 
-    if pipeline.file.outputs.mcap.enabled {
+    if pipeline.outputs.mcap.enabled {
         let written = clock.time(crate::sinks::mcap::SINK_NAME, || {
             Ok(crate::sinks::mcap::write_run(&dir.root, pipeline, &result)?)
         })?;
@@ -823,7 +823,7 @@ pub fn write_run(
     let manifest = ShardManifest {
         pipeline: pipeline.name().to_string(),
         pipeline_sha256: pipeline.hash(),
-        seed: pipeline.file.seed,
+        seed: pipeline.seed,
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
         shard_index: result.shard.index,
         shard_count: result.shard.count,
@@ -878,7 +878,7 @@ pub fn clearance_outputs(
         Ok(clearance::write(&dir.root, pipeline, &rows)?)
     })?;
     let mut files = vec![clearance::PART_PATH.to_string()];
-    if pipeline.file.outputs.figures {
+    if pipeline.outputs.figures {
         files.extend(clock.time("clearance_figures", || {
             Ok(clearance_figures::write_figures(
                 &dir.root, pipeline, &rows,
@@ -942,7 +942,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         .map(|(ci, c)| c.drift.view(ci, &c.ensemble))
         .collect();
     files.extend(report::write_all(root, &pipeline, &summary, &drifts)?);
-    if pipeline.file.sweep.is_some() {
+    if pipeline.sweep.is_some() {
         let stats: Vec<&[_]> = cases.iter().map(|c| &c.statistics[..]).collect();
         let dir = OutputDir {
             root: root.to_path_buf(),

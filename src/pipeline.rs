@@ -166,7 +166,7 @@ pub fn integrate_entry(
     y0: State,
     record_every: Option<usize>,
 ) -> (IntegrationOutcome, Option<Trajectory>) {
-    let f = &pipeline.file;
+    let f = pipeline;
     match record_every {
         Some(every) => {
             let mut rec = TrajectoryRecorder::new(every);
@@ -307,7 +307,7 @@ pub fn case_statistics(
     ensemble: &CaseEnsemble,
     drift_by_depth: &[Vec<Option<f64>>],
 ) -> Vec<DriftStatistics> {
-    let opts = &pipeline.file.statistics;
+    let opts = &pipeline.statistics;
     drift_by_depth
         .iter()
         .enumerate()
@@ -317,7 +317,7 @@ pub fn case_statistics(
             None => {
                 let seed = match pipeline.cases[case_index].sampling {
                     Sampling::MonteCarlo { seed, .. } => seed,
-                    Sampling::Quadrature { .. } => pipeline.file.seed,
+                    Sampling::Quadrature { .. } => pipeline.seed,
                 };
                 stats::monte_carlo_statistics(
                     drift,
@@ -369,8 +369,8 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
     }
     timings.slope_sampling_s = t0.elapsed().as_secs_f64();
 
-    let dynamics = Dynamics::new(&pipeline.body, &pipeline.file.model);
-    let mcap = &pipeline.file.outputs.mcap;
+    let dynamics = Dynamics::new(&pipeline.body, &pipeline.model);
+    let mcap = &pipeline.outputs.mcap;
     let t1 = Instant::now();
     let progress = if options.progress {
         indicatif::ProgressBar::new(work.len() as u64)

@@ -110,22 +110,6 @@ impl WindSeaState {
 /// case gives `wind_speed_mps`).
 pub const META_SEA_STATES: &str = "wavestrike.sea_states";
 
-/// JSON object, case name → [`WindSeaState`], of the cases whose σ came from the wind; None when
-/// no case did (outputs of σ-only pipelines stay as they were).
-pub fn sea_states_json(cases: &[crate::config::Case]) -> Option<String> {
-    let map: serde_json::Map<String, serde_json::Value> = cases
-        .iter()
-        .filter_map(|c| {
-            let state = c.sea_state?;
-            Some((
-                c.name.clone(),
-                serde_json::to_value(state).expect("plain data serialises"),
-            ))
-        })
-        .collect();
-    (!map.is_empty()).then(|| serde_json::Value::Object(map).to_string())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

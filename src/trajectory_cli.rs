@@ -95,7 +95,7 @@ pub fn run(pipeline: &Pipeline, req: &TrajectoryRequest) -> Result<String, Reque
     if !req.azimuth_deg.is_finite() {
         return Err(bad("azimuth-deg", req.azimuth_deg, "a finite number (deg)"));
     }
-    let f = &pipeline.file;
+    let f = pipeline;
     let mut settings = f.integrator.clone();
     if let Some(m) = req.method {
         settings.method = m;

@@ -73,14 +73,7 @@ fn cli_smoke_on_a_tiny_problem() {
         "{text}"
     );
     let cal = Pipeline::from_toml(&text, "out").unwrap();
-    let meta = cal
-        .file
-        .calibration
-        .as_ref()
-        .unwrap()
-        .result
-        .as_ref()
-        .unwrap();
+    let meta = cal.calibration.as_ref().unwrap().result.as_ref().unwrap();
     assert_eq!(meta.cells, 6, "the flagged row is skipped");
     assert_eq!(meta.fit_knobs, vec!["model.k_cm".to_string()]);
     assert_eq!(meta.paper_bounded_knobs, vec!["body.mass_kg".to_string()]);
@@ -144,7 +137,6 @@ fn committed_calibrated_presets_are_valid_fits() {
         let p = Pipeline::from_path(&common::root().join(file)).unwrap();
         assert!(p.source_toml.contains("CALIBRATED FIT"), "{file}");
         let meta = p
-            .file
             .calibration
             .as_ref()
             .and_then(|c| c.result.as_ref())
@@ -174,7 +166,7 @@ fn committed_calibrated_presets_are_valid_fits() {
         }
     }
     // The literal pipeline is D0.
-    assert_eq!(d0.file.model, wavestrike::model::ModelSwitches::default());
+    assert_eq!(d0.model, wavestrike::model::ModelSwitches::default());
 }
 
 fn literal() -> Pipeline {
@@ -187,7 +179,7 @@ fn physical_preset_keeps_the_papers_coefficients_and_is_the_default() {
     let file = common::root().join("pipelines/wave-effect-paper-physical.toml");
     let p = Pipeline::from_path(&file).unwrap();
     assert!(p.source_toml.contains("CALIBRATED PHYSICAL PRESET"));
-    let m = &p.file.model;
+    let m = &p.model;
     assert_eq!((m.k_cd, m.k_cl, m.k_cm, m.k_cm_tail), (1.0, 1.0, 1.0, 1.0));
     let d0 = wavestrike::model::ModelSwitches::default();
     assert_eq!(
@@ -203,14 +195,7 @@ fn physical_preset_keeps_the_papers_coefficients_and_is_the_default() {
         )
     );
     assert_eq!((m.entry.alpha_exponent, m.entry.speed_exponent), (1.0, 0.0));
-    let meta = p
-        .file
-        .calibration
-        .as_ref()
-        .unwrap()
-        .result
-        .as_ref()
-        .unwrap();
+    let meta = p.calibration.as_ref().unwrap().result.as_ref().unwrap();
     assert_eq!(meta.freed, "physical");
     assert!(meta.fit_knobs.is_empty() && meta.outside_paper_knobs.is_empty());
     assert!(meta
@@ -231,7 +216,7 @@ fn physical_preset_keeps_the_papers_coefficients_and_is_the_default() {
 fn physical_preset_claims_hold_in_a_fresh_run() {
     let file = common::root().join("pipelines/wave-effect-paper-physical.toml");
     let p = Pipeline::from_path(&file).unwrap();
-    let meta = p.file.calibration.clone().unwrap().result.unwrap();
+    let meta = p.calibration.clone().unwrap().result.unwrap();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("physical");
     // The same pipeline without the full-rate MCAP (outputs do not change the numbers).

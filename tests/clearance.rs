@@ -210,7 +210,7 @@ fn run_pipeline_like_clearance(body: &str, case: toml::Table, depths: &[f64], di
                 toml::Value::from(body),
             )])),
         );
-        let x_cp = base.file.model.center_of_pressure_m * length / base.body.length_m;
+        let x_cp = base.model.center_of_pressure_m * length / base.body.length_m;
         t.get_mut("model")
             .and_then(|m| m.as_table_mut())
             .map(|m| m.insert("center_of_pressure_m".into(), x_cp.into()));

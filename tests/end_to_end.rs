@@ -75,7 +75,7 @@ fn smoke_run_summary_agrees_with_statistics_of_the_per_member_drifts() {
             );
         }
     }
-    let opts: StatsOptions = pipeline.file.statistics;
+    let opts: StatsOptions = pipeline.statistics;
     let c0 = &summary["cases"][0];
     assert_eq!(c0["name"], "quadrature");
     assert_eq!(c0["members"], 9);
@@ -226,7 +226,7 @@ slope_sigma = 0.2
         "{} distinct of {members}",
         run.trajectories_integrated
     );
-    let dynamics = wavestrike::model::dynamics::Dynamics::new(&pipeline.body, &pipeline.file.model);
+    let dynamics = wavestrike::model::dynamics::Dynamics::new(&pipeline.body, &pipeline.model);
     for (ci, case) in run.cases.iter().enumerate() {
         for m in &case.members {
             let alone = pipeline::simulate_member(&dynamics, &pipeline, ci, &m.member, None);
@@ -247,7 +247,7 @@ slope_sigma = 0.2
     );
     // The recorded trajectories (MCAP is on by default) of coinciding members are one allocation,
     // and it is what recording the member on its own gives.
-    let every = pipeline.file.outputs.mcap.decimation as usize;
+    let every = pipeline.outputs.mcap.decimation as usize;
     for (a, b) in run.cases[0].members.iter().zip(&run.cases[1].members) {
         let ta = a.trajectory.as_ref().expect("every member is recorded");
         let tb = b.trajectory.as_ref().expect("every member is recorded");

@@ -288,7 +288,7 @@ fn check_loader(text: &str, tally: &Tally) -> Result<(), TestCaseError> {
                     prop_assert_eq!(e.members.len(), c.member_count() as usize);
                 }
             }
-            let f = &p.file;
+            let f = &p;
             let mut settings = f.integrator.clone();
             settings.max_steps = settings.max_steps.min(200);
             let dynamics = Dynamics::new(&p.body, &f.model);

@@ -89,7 +89,7 @@ s_max = 4.0
     );
     assert_eq!(names[17], "v350-s1-n100");
     // MCAP is off for a sweep that selects no members.
-    assert!(!p.file.outputs.mcap.enabled);
+    assert!(!p.outputs.mcap.enabled);
 }
 
 #[test]
@@ -130,7 +130,7 @@ members = [0, 2]
         p.cases[5].grid,
         vec![("intervals".into(), 4.0), ("s_max".into(), 5.0)]
     );
-    assert!(p.file.outputs.mcap.enabled);
+    assert!(p.outputs.mcap.enabled);
     // Monte Carlo sweeps over the member count.
     let p = sweep(
         r#"
@@ -535,5 +535,5 @@ fn the_clearance_map_pipeline_is_valid_and_spans_the_requested_grid() {
     assert_eq!(n_values, vec![2.0, 10.0, 100.0]);
     assert_eq!(p.depths_m().first(), Some(&5.0));
     assert_eq!(p.depths_m().last(), Some(&100.0));
-    assert!(!p.file.outputs.mcap.enabled);
+    assert!(!p.outputs.mcap.enabled);
 }

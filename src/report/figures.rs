@@ -113,7 +113,7 @@ enum FigureKind {
 /// the cases in `cases`, and no per-case figure when `outputs.case_figures` is off.
 fn figure_plan(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -> Vec<FigureKind> {
     let mut plan = vec![FigureKind::SlopePdf];
-    if !pipeline.file.outputs.case_figures {
+    if !pipeline.outputs.case_figures {
         return plan;
     }
     for case in 0..summary.cases.len() {
@@ -415,7 +415,7 @@ fn rpdf_figure(
         let mut caption = format!("H = {} m", fmt_num(h));
         let (edges, dens): (Vec<f64>, Vec<f64>) = match &d.ensemble.interval_probabilities {
             Some(p) => {
-                let pdf = stats::quadrature_rpdf(drift, p, &pipeline.file.statistics)
+                let pdf = stats::quadrature_rpdf(drift, p, &pipeline.statistics)
                     .map_err(|e| SinkError::format("figures", e))?;
                 if !pdf.point_masses.is_empty() {
                     let mass: f64 = pdf.point_masses.iter().map(|m| m.1).sum();

@@ -91,10 +91,10 @@ pub fn write_all(
     cases: &[CaseDrifts],
 ) -> Result<Vec<String>, SinkError> {
     let mut files = Vec::new();
-    if pipeline.file.outputs.report {
+    if pipeline.outputs.report {
         files.extend(write_report(root, pipeline, summary, cases)?);
     }
-    if pipeline.file.outputs.figures {
+    if pipeline.outputs.figures {
         files.extend(write_figures(root, pipeline, summary, cases)?);
     }
     Ok(files)
@@ -340,7 +340,7 @@ fn agreement_line(a: &Option<Agreement>) -> String {
 /// How the run's model and body differ from D0 (model.md §5.2): the names of the differing keys.
 fn d0_differences(pipeline: &Pipeline) -> Vec<String> {
     let mut diffs = Vec::new();
-    let ours = serde_json::to_value(&pipeline.file.model).ok();
+    let ours = serde_json::to_value(&pipeline.model).ok();
     let d0 = serde_json::to_value(ModelSwitches::default()).ok();
     if let (Some(serde_json::Value::Object(a)), Some(serde_json::Value::Object(b))) = (ours, d0) {
         for (k, v) in &a {
@@ -632,7 +632,7 @@ fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -
         render_case_stats(&mut s, c, summary.clearance_radius_m);
     }
 
-    if pipeline.file.outputs.figures {
+    if pipeline.outputs.figures {
         let _ = writeln!(s, "## Figures\n");
         for (file, caption) in figures::figure_list(pipeline, summary, cases) {
             let svg = file.trim_end_matches(".png");

@@ -257,12 +257,12 @@ fn metadata(pipeline: &Pipeline) -> Result<Vec<KeyValue>, SinkError> {
         (META_PIPELINE_NAME, pipeline.name().to_string()),
         (META_PIPELINE_TOML, pipeline.source_toml.clone()),
         (META_PIPELINE_SHA256, pipeline.hash()),
-        (META_SEED, pipeline.file.seed.to_string()),
+        (META_SEED, pipeline.seed.to_string()),
         (META_DEPTHS, to_json(pipeline.depths_m())?),
         (META_CRATE_VERSION, env!("CARGO_PKG_VERSION").to_string()),
         (
             META_RADIUS,
-            format!("{}", pipeline.file.statistics.clearance_radius_m),
+            format!("{}", pipeline.statistics.clearance_radius_m),
         ),
         (
             META_REQUIRED,
@@ -272,7 +272,8 @@ fn metadata(pipeline: &Pipeline) -> Result<Vec<KeyValue>, SinkError> {
     ]
     .into_iter()
     .chain(
-        crate::sea_state::sea_states_json(&pipeline.cases)
+        pipeline
+            .sea_states_json()
             .map(|v| (crate::sea_state::META_SEA_STATES, v)),
     )
     .map(|(k, v)| KeyValue::new(k.to_string(), v))

@@ -21,8 +21,8 @@ use plotters::prelude::*;
 use super::atomic::{write_atomic, AtomicFile};
 use super::clearance::ClearanceRow;
 use super::SinkError;
+use crate::config::sweep::{format_coordinate, SWEEP_FIELDS};
 use crate::config::Pipeline;
-use crate::sweep::{format_coordinate, SWEEP_FIELDS};
 
 /// The family name the vendored font is registered under.
 pub const FONT_FAMILY: &str = "sans-serif";
@@ -466,7 +466,7 @@ pub fn write_figures(
 ) -> Result<Vec<String>, SinkError> {
     register_font()?;
     let depths = pipeline.depths_m();
-    let radius = pipeline.file.statistics.clearance_radius_m;
+    let radius = pipeline.statistics.clearance_radius_m;
     let required = pipeline.required_probability();
     let groups = groups(rows, depths.len());
     let mut files = Vec::new();

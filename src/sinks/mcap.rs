@@ -108,7 +108,7 @@ pub fn write_run(
     pipeline: &Pipeline,
     result: &RunResult,
 ) -> Result<Vec<McapFileStats>, SinkError> {
-    let dynamics = Dynamics::new(&pipeline.body, &pipeline.file.model);
+    let dynamics = Dynamics::new(&pipeline.body, &pipeline.model);
     let write_one = |ci: usize| -> Result<(String, u64, AtomicFile), SinkError> {
         let case = &result.cases[ci];
         let rel = case_file(&case.case.name, result.shard);
@@ -656,7 +656,7 @@ fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
         pipeline_name: pl.name().to_string(),
         pipeline_sha256: pl.hash(),
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
-        seed: pl.file.seed,
+        seed: pl.seed,
         shard_index: input.shard.index,
         shard_count: input.shard.count,
         depths_m: pl.depths_m().to_vec(),
@@ -671,10 +671,10 @@ fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
             axial_inertia_kgm2: j1,
             transverse_inertia_kgm2: j2,
         }),
-        decimation: pl.file.outputs.mcap.decimation,
-        integrator_json: json_string(&pl.file.integrator),
-        model_json: json_string(&pl.file.model),
-        stopping_json: json_string(&pl.file.stopping),
+        decimation: pl.outputs.mcap.decimation,
+        integrator_json: json_string(&pl.integrator),
+        model_json: json_string(&pl.model),
+        stopping_json: json_string(&pl.stopping),
         members: tracks
             .iter()
             .map(|t| {
@@ -707,20 +707,20 @@ fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
 
 fn metadata_records(input: &CaseInput, tracks: &[Track]) -> Vec<Metadata> {
     let pl = input.pipeline;
-    let mcap_cfg = &pl.file.outputs.mcap;
+    let mcap_cfg = &pl.outputs.mcap;
     let mut run = BTreeMap::new();
     run.insert("pipeline".into(), pl.name().to_string());
-    run.insert("description".into(), pl.file.description.clone());
+    run.insert("description".into(), pl.description.clone());
     run.insert("pipeline_sha256".into(), pl.hash());
     run.insert("crate".into(), env!("CARGO_PKG_NAME").to_string());
     run.insert(
         "crate_version".into(),
         env!("CARGO_PKG_VERSION").to_string(),
     );
-    run.insert("seed".into(), pl.file.seed.to_string());
+    run.insert("seed".into(), pl.seed.to_string());
     run.insert("shard_index".into(), input.shard.index.to_string());
     run.insert("shard_count".into(), input.shard.count.to_string());
-    run.insert("depths_m".into(), json_string(&pl.file.depths_m));
+    run.insert("depths_m".into(), json_string(&pl.depths_m));
     run.insert("epoch_unix_ns".into(), SIM_EPOCH_UNIX_NS.to_string());
     run.insert(
         "time_mapping".into(),
@@ -781,15 +781,15 @@ fn metadata_records(input: &CaseInput, tracks: &[Track]) -> Vec<Metadata> {
         },
         Metadata {
             name: "model".into(),
-            metadata: json_fields(&pl.file.model),
+            metadata: json_fields(&pl.model),
         },
         Metadata {
             name: "integrator".into(),
-            metadata: json_fields(&pl.file.integrator),
+            metadata: json_fields(&pl.integrator),
         },
         Metadata {
             name: "stopping".into(),
-            metadata: json_fields(&pl.file.stopping),
+            metadata: json_fields(&pl.stopping),
         },
         Metadata {
             name: "outputs.mcap".into(),
@@ -816,7 +816,7 @@ pub fn writer_library() -> String {
 /// (summary written), and the number of messages.
 pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, u64), SinkError> {
     let pl = input.pipeline;
-    let cfg = &pl.file.outputs.mcap;
+    let cfg = &pl.outputs.mcap;
     // zstd at `outputs.mcap.zstd_level` (see docs/mcap.md for the choice of the default); lz4
     // at its fast default level.
     let compression = match cfg.compression {
@@ -878,7 +878,7 @@ pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, 
     out.put(ch.run, SIM_EPOCH_UNIX_NS, &info)?;
 
     let geo = SceneGeometry::of_pipeline(pl);
-    let water = pl.file.model.water_velocity_mps;
+    let water = pl.model.water_velocity_mps;
     let depths = pl.depths_m();
     let log_name = format!("wavestrike/{case_name}");
 
@@ -1080,7 +1080,7 @@ mod tests {
     #[test]
     fn writer_errors_are_sink_errors_at_every_stage() {
         let (p, r) = smoke();
-        let dynamics = Dynamics::new(&p.body, &p.file.model);
+        let dynamics = Dynamics::new(&p.body, &p.model);
         let input = first_case(&p, &r, &dynamics);
         let path = Path::new("mcap/quadrature.test.mcap");
         let full = write_case(Cursor::new(Vec::new()), path, &input)
@@ -1108,8 +1108,8 @@ mod tests {
     #[test]
     fn the_outputs_mcap_metadata_records_the_zstd_level_and_chunks_use_it() {
         let (mut p, r) = smoke();
-        p.file.outputs.mcap.zstd_level = 3;
-        let dynamics = Dynamics::new(&p.body, &p.file.model);
+        p.outputs.mcap.zstd_level = 3;
+        let dynamics = Dynamics::new(&p.body, &p.model);
         let input = first_case(&p, &r, &dynamics);
         let path = Path::new("mcap/quadrature.test.mcap");
         let (bytes, messages) = write_case(Vec::new(), path, &input).unwrap();

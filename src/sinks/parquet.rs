@@ -569,9 +569,10 @@ fn key_values(
     dataset: &str,
     partition: &str,
 ) -> Result<Vec<KeyValue>, SinkError> {
-    let model = to_json(&pipeline.file.model)?;
-    let depths = to_json(&pipeline.file.depths_m)?;
-    let sea_states = crate::sea_state::sea_states_json(&pipeline.cases)
+    let model = to_json(&pipeline.model)?;
+    let depths = to_json(&pipeline.depths_m)?;
+    let sea_states = pipeline
+        .sea_states_json()
         .map(|v| (crate::sea_state::META_SEA_STATES, v));
     Ok([
         (META_DATASET, dataset.to_string()),
@@ -579,7 +580,7 @@ fn key_values(
         (META_PIPELINE_NAME, pipeline.name().to_string()),
         (META_PIPELINE_TOML, pipeline.source_toml.clone()),
         (META_PIPELINE_SHA256, pipeline.hash()),
-        (META_SEED, pipeline.file.seed.to_string()),
+        (META_SEED, pipeline.seed.to_string()),
         (META_MODEL, model),
         (META_DEPTHS, depths),
         (META_CRATE_VERSION, env!("CARGO_PKG_VERSION").to_string()),
@@ -794,7 +795,7 @@ fn write_drift(root: &Path, pipeline: &Pipeline, result: &RunResult) -> Result<S
     let schema = Arc::new(schema(&drift_columns()));
     let mut w = PartWriter::create(root, pipeline, DRIFT_DATASET, &label, schema)?;
     let depths = pipeline.depths_m();
-    let water = pipeline.file.model.water_velocity_mps;
+    let water = pipeline.model.water_velocity_mps;
     let stops = stop_names();
     for chunk in member_chunks(result, depths.len()) {
         let mut inputs = Vec::new();
@@ -850,7 +851,7 @@ fn write_members(
     let label = shard_label(result.shard);
     let schema = Arc::new(schema(&members_columns()));
     let mut w = PartWriter::create(root, pipeline, MEMBERS_DATASET, &label, schema)?;
-    let water = pipeline.file.model.water_velocity_mps;
+    let water = pipeline.model.water_velocity_mps;
     let stops = stop_names();
     for chunk in member_chunks(result, 1) {
         let inputs: Vec<(usize, &SlopeMember)> =

@@ -49,8 +49,8 @@ pub struct CaseSummary {
     /// Sweep coordinates (field → value, in expansion order); absent for `[[cases]]` entries.
     #[serde(
         default,
-        serialize_with = "crate::sweep::serialize_grid",
-        deserialize_with = "crate::sweep::deserialize_grid",
+        serialize_with = "crate::config::sweep::serialize_grid",
+        deserialize_with = "crate::config::sweep::deserialize_grid",
         skip_serializing_if = "Vec::is_empty"
     )]
     pub grid: Vec<(String, f64)>,
@@ -91,8 +91,8 @@ impl Summary {
         Summary {
             pipeline: pipeline.name().to_string(),
             pipeline_sha256: pipeline.hash(),
-            seed: pipeline.file.seed,
-            clearance_radius_m: pipeline.file.statistics.clearance_radius_m,
+            seed: pipeline.seed,
+            clearance_radius_m: pipeline.statistics.clearance_radius_m,
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
             cases: cases
                 .iter()

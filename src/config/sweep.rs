@@ -38,7 +38,9 @@
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use crate::config::{CaseConfig, ConfigError, MAX_DEPTHS, MAX_MEMBERS_PER_CASE};
+use super::error::ConfigError;
+use super::schema::CaseConfig;
+use super::validate::{MAX_DEPTHS, MAX_MEMBERS_PER_CASE};
 
 /// Default of `[sweep] required_probability`.
 pub const DEFAULT_REQUIRED_PROBABILITY: f64 = 0.95;

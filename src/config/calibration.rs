@@ -1,0 +1,406 @@
+//! `[calibration]`: which knobs `wavestrike calibrate` frees, within which bounds, and the
+//! search budget; the catalogue of knobs with their provenance classes (docs/calibration.md);
+//! and the section's validation. The calibration itself (`crate::calibrate`) reads this; config
+//! never reads the calibration.
+
+use serde::{Deserialize, Serialize};
+
+use super::error::ConfigError;
+
+fn d_seed() -> u64 {
+    1
+}
+fn d_coarse() -> u32 {
+    20
+}
+fn d_polish_intervals() -> u32 {
+    50
+}
+fn d_generations() -> u32 {
+    30
+}
+fn d_f() -> f64 {
+    0.7
+}
+fn d_cr() -> f64 {
+    0.9
+}
+fn d_polish_evals() -> u32 {
+    80
+}
+fn d_max_weight() -> f64 {
+    0.5
+}
+
+/// One freed knob: a pipeline key path and its search bounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KnobBound {
+    /// Key path in the pipeline, e.g. `model.k_cm` (see [`KNOBS`]).
+    pub name: String,
+    pub lower: f64,
+    pub upper: f64,
+    /// Search in ln(value) (for multipliers spanning decades; needs lower > 0).
+    #[serde(default)]
+    pub log_scale: bool,
+}
+
+/// `[calibration.result]`: written by `wavestrike calibrate` into the calibrated pipeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationResultMeta {
+    /// "all" or "paper-bounded": which knob classes were free.
+    pub freed: String,
+    /// J = mean + w · max of |ln(model/reference)| at the full ensemble.
+    pub objective: f64,
+    pub median_abs_log_error: f64,
+    pub max_abs_log_error: f64,
+    /// exp(median), exp(max): the factors by which cells are off.
+    pub median_factor: f64,
+    pub max_factor: f64,
+    pub cells: u32,
+    pub reference: String,
+    pub reference_sha256: String,
+    pub base_pipeline: String,
+    pub base_pipeline_sha256: String,
+    pub fit_knobs: Vec<String>,
+    pub paper_bounded_knobs: Vec<String>,
+    pub outside_paper_knobs: Vec<String>,
+    /// The A22 knobs (centre of pressure, pitch damping) that were free.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub physical_knobs: Vec<String>,
+    pub evaluations: u64,
+}
+
+/// `[calibration]`: which knobs to free, within which bounds, and the search budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationConfig {
+    /// Seed of the differential-evolution stream.
+    #[serde(default = "d_seed")]
+    pub seed: u64,
+    /// Slope intervals per quadrature case during the global search (Monte Carlo: members − 1).
+    #[serde(default = "d_coarse")]
+    pub coarse_intervals: u32,
+    /// Slope intervals during the Nelder-Mead polish.
+    #[serde(default = "d_polish_intervals")]
+    pub polish_intervals: u32,
+    /// DE population; 0 = max(12, 4 × knobs).
+    #[serde(default)]
+    pub population: u32,
+    #[serde(default = "d_generations")]
+    pub generations: u32,
+    /// DE differential weight F.
+    #[serde(default = "d_f")]
+    pub differential_weight: f64,
+    /// DE crossover rate CR.
+    #[serde(default = "d_cr")]
+    pub crossover_rate: f64,
+    /// Nelder-Mead evaluation budget (0 = no polish).
+    #[serde(default = "d_polish_evals")]
+    pub polish_evaluations: u32,
+    /// w in J = mean(e) + w · max(e).
+    #[serde(default = "d_max_weight")]
+    pub max_weight: f64,
+    #[serde(default)]
+    pub knobs: Vec<KnobBound>,
+    /// Written by a calibration; ignored as input.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub result: Option<CalibrationResultMeta>,
+}
+
+/// The provenance class of a knob (issue 9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum KnobClass {
+    /// Bounded by the paper or its public sources (body data, entry geometry).
+    PaperBounded,
+    /// A free fit parameter the paper does not constrain (coefficient multipliers, entry laws).
+    Fit,
+    /// Physics the paper does not contain.
+    OutsidePaper,
+    /// Physically argued terms that eqs 8-12 leave out but the paper's wording implies (A22:
+    /// the centre of pressure of "the drag/lift forces" and pitch damping), bounded by the body.
+    Physical,
+}
+
+impl KnobClass {
+    pub fn label(self) -> &'static str {
+        match self {
+            KnobClass::PaperBounded => "paper-bounded",
+            KnobClass::Fit => "fit",
+            KnobClass::OutsidePaper => "outside the paper",
+            KnobClass::Physical => "physical",
+        }
+    }
+}
+
+/// A knob the calibration may free.
+#[derive(Debug, Clone, Copy)]
+pub struct KnobInfo {
+    pub name: &'static str,
+    pub class: KnobClass,
+    /// Values the model accepts at all.
+    pub valid: (f64, f64),
+    /// For paper-bounded knobs: the documented range the bounds must stay inside.
+    pub documented: Option<(f64, f64)>,
+    pub note: &'static str,
+}
+
+const INF: f64 = f64::INFINITY;
+
+/// Every knob `[calibration]` may free, with its class (docs/calibration.md).
+pub const KNOBS: &[KnobInfo] = &[
+    KnobInfo {
+        name: "model.k_cd",
+        class: KnobClass::Fit,
+        valid: (0.0, INF),
+        documented: None,
+        note: "multiplier of C_d",
+    },
+    KnobInfo {
+        name: "model.k_cl",
+        class: KnobClass::Fit,
+        valid: (0.0, INF),
+        documented: None,
+        note: "multiplier of C_l",
+    },
+    KnobInfo {
+        name: "model.k_cm",
+        class: KnobClass::Fit,
+        valid: (0.0, INF),
+        documented: None,
+        note: "multiplier of C_m, α ≤ π/2",
+    },
+    KnobInfo {
+        name: "model.k_cm_tail",
+        class: KnobClass::Fit,
+        valid: (0.0, INF),
+        documented: None,
+        note: "multiplier of C_m, α > π/2",
+    },
+    KnobInfo {
+        name: "model.entry.k_alpha",
+        class: KnobClass::PaperBounded,
+        valid: (0.0, INF),
+        documented: None,
+        note: "α0 = k_alpha φ^a (V/V_ref)^−v",
+    },
+    KnobInfo {
+        name: "model.entry.alpha_exponent",
+        class: KnobClass::Fit,
+        valid: (1e-9, INF),
+        documented: None,
+        note: "a in α0",
+    },
+    KnobInfo {
+        name: "model.entry.speed_exponent",
+        class: KnobClass::Fit,
+        valid: (-INF, INF),
+        documented: None,
+        note: "v in α0",
+    },
+    KnobInfo {
+        name: "model.entry.pitch_rate_coeff_radps",
+        class: KnobClass::PaperBounded,
+        valid: (-INF, INF),
+        documented: None,
+        note: "entry pitch rate c_w sin φ (rad/s)",
+    },
+    KnobInfo {
+        name: "model.entry.immersion_length_m",
+        class: KnobClass::PaperBounded,
+        valid: (0.0, INF),
+        documented: Some((0.0, 3.84)),
+        note: "partial-immersion ramp length (m), at most a body length",
+    },
+    KnobInfo {
+        name: "model.kinematic_viscosity_m2ps",
+        class: KnobClass::PaperBounded,
+        valid: (1e-12, INF),
+        documented: Some((1.0e-6, 1.2e-6)),
+        note: "ν for 20-15 °C",
+    },
+    KnobInfo {
+        name: "model.added_mass_axial_kg",
+        class: KnobClass::OutsidePaper,
+        valid: (0.0, INF),
+        documented: Some((0.0, 358.75)),
+        note: "added mass along the axis (kg), at most ρΠ (Mk-84 D0: 358.75 kg)",
+    },
+    KnobInfo {
+        name: "model.added_mass_transverse_kg",
+        class: KnobClass::OutsidePaper,
+        valid: (0.0, INF),
+        documented: Some((0.0, 358.75)),
+        note: "added mass across the axis (kg), at most ρΠ",
+    },
+    KnobInfo {
+        name: "model.added_pitch_inertia_kgm2",
+        class: KnobClass::OutsidePaper,
+        valid: (0.0, INF),
+        documented: Some((0.0, 321.6)),
+        note: "added pitch inertia (kg m²), at most ρΠL²/12 (Mk-84 D0: 321.6)",
+    },
+    KnobInfo {
+        name: "model.center_of_pressure_m",
+        class: KnobClass::Physical,
+        valid: (0.0, INF),
+        documented: Some((0.0, 1.92)),
+        note: "x_cp aft of o_m (m), within the body's aft half: at most L/2 (Mk-84: 1.64-1.92)",
+    },
+    KnobInfo {
+        name: "model.pitch_damping_coeff",
+        class: KnobClass::Physical,
+        valid: (0.0, INF),
+        documented: Some((0.0, 5.0)),
+        note: "C_mq of −C_mq ½ρUAL² ω⊥; C_mq = C_mq,d d²/(2L²) (≈ 0.0098 C_mq,d for the Mk-84)",
+    },
+    KnobInfo {
+        name: "model.entry.impulse_fraction",
+        class: KnobClass::Physical,
+        valid: (0.0, 1.0),
+        documented: Some((0.0, 0.1)),
+        note: "κ of the surface-normal impulse entry (von Kármán estimate for the Mk-84: 0.014)",
+    },
+    KnobInfo {
+        name: "body.mass_kg",
+        class: KnobClass::PaperBounded,
+        valid: (1e-9, INF),
+        documented: Some((900.0, 950.0)),
+        note: "Mk-84 907-945 kg",
+    },
+    KnobInfo {
+        name: "body.length_m",
+        class: KnobClass::PaperBounded,
+        valid: (1e-9, INF),
+        documented: Some((3.28, 3.84)),
+        note: "Mk-84 3.28-3.84 m",
+    },
+    KnobInfo {
+        name: "body.volume_m3",
+        class: KnobClass::PaperBounded,
+        valid: (1e-9, INF),
+        documented: Some((0.30, 0.40)),
+        note: "displaced volume Π",
+    },
+    KnobInfo {
+        name: "body.cm_cv_offset_m",
+        class: KnobClass::PaperBounded,
+        valid: (-INF, INF),
+        documented: Some((-0.3, 0.3)),
+        note: "σ of eq 7",
+    },
+    KnobInfo {
+        name: "body.transverse_inertia_kgm2",
+        class: KnobClass::PaperBounded,
+        valid: (1e-9, INF),
+        documented: Some((589.0, 1093.9)),
+        note: "J2, D0 841.42 ± 30 %",
+    },
+];
+
+/// The catalogue entry of a knob name.
+pub fn knob_info(name: &str) -> Option<&'static KnobInfo> {
+    KNOBS.iter().find(|k| k.name == name)
+}
+
+/// Validate a `[calibration]` section; errors name the key path (`calibration.knobs[1].upper`).
+pub fn validate_config(c: &CalibrationConfig, file: &str) -> Result<(), ConfigError> {
+    let out_of_range = |key: String, value: String, allowed: &str| ConfigError::OutOfRange {
+        file: file.to_string(),
+        key,
+        value,
+        allowed: allowed.to_string(),
+    };
+    for (key, v, min) in [
+        ("calibration.coarse_intervals", c.coarse_intervals, 2),
+        ("calibration.polish_intervals", c.polish_intervals, 2),
+        ("calibration.generations", c.generations, 0),
+    ] {
+        if v < min || v > 100_000 {
+            return Err(out_of_range(
+                key.into(),
+                v.to_string(),
+                &format!("an integer in [{min}, 100000]"),
+            ));
+        }
+    }
+    if c.population != 0 && !(4..=10_000).contains(&c.population) {
+        return Err(out_of_range(
+            "calibration.population".into(),
+            c.population.to_string(),
+            "0 (automatic) or an integer in [4, 10000]",
+        ));
+    }
+    if !(c.differential_weight > 0.0 && c.differential_weight <= 2.0) {
+        return Err(out_of_range(
+            "calibration.differential_weight".into(),
+            c.differential_weight.to_string(),
+            "0 < value <= 2",
+        ));
+    }
+    if !(0.0..=1.0).contains(&c.crossover_rate) {
+        return Err(out_of_range(
+            "calibration.crossover_rate".into(),
+            c.crossover_rate.to_string(),
+            "0 <= value <= 1",
+        ));
+    }
+    if !(c.max_weight >= 0.0 && c.max_weight.is_finite()) {
+        return Err(out_of_range(
+            "calibration.max_weight".into(),
+            c.max_weight.to_string(),
+            "a finite number >= 0",
+        ));
+    }
+    for (i, k) in c.knobs.iter().enumerate() {
+        let key = |f: &str| format!("calibration.knobs[{i}].{f}");
+        let info = knob_info(&k.name).ok_or_else(|| ConfigError::Invalid {
+            file: file.to_string(),
+            key: key("name"),
+            value: format!("{:?}", k.name),
+            message: format!(
+                "unknown knob `{}` (known: {})",
+                k.name,
+                KNOBS.iter().map(|k| k.name).collect::<Vec<_>>().join(", ")
+            ),
+        })?;
+        if c.knobs[..i].iter().any(|o| o.name == k.name) {
+            return Err(ConfigError::Invalid {
+                file: file.to_string(),
+                key: key("name"),
+                value: format!("{:?}", k.name),
+                message: format!("knob `{}` is listed twice", k.name),
+            });
+        }
+        let (lo, hi) = info.documented.unwrap_or(info.valid);
+        let allowed = if info.documented.is_some() {
+            format!(
+                "within the documented range [{lo}, {hi}] of this {} knob",
+                info.class.label()
+            )
+        } else {
+            format!("within [{lo}, {hi}]")
+        };
+        for (f, v) in [("lower", k.lower), ("upper", k.upper)] {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(out_of_range(key(f), v.to_string(), &allowed));
+            }
+        }
+        if k.log_scale && k.lower <= 0.0 {
+            return Err(out_of_range(
+                key("lower"),
+                k.lower.to_string(),
+                "> 0 with log_scale = true",
+            ));
+        }
+        if k.lower >= k.upper {
+            return Err(out_of_range(
+                key("upper"),
+                k.upper.to_string(),
+                &format!("greater than lower = {}", k.lower),
+            ));
+        }
+    }
+    Ok(())
+}

@@ -429,6 +429,58 @@ fn arg_token() -> BoxedStrategy<String> {
     .boxed()
 }
 
+/// What a rejection of `args` must hold: the error names the argument at fault, and a value or
+/// subcommand it calls invalid is one the vector holds (a parser that blamed the wrong token, or
+/// rendered an error without its subject, fails this).
+fn check_rejection(e: &clap::Error, args: &[String]) -> Result<(), TestCaseError> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    let text = e.render().to_string();
+    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+        return Ok(());
+    }
+    prop_assert!(text.starts_with("error: "), "{text}");
+    let given = |v: &str| {
+        args.iter()
+            .any(|a| a == v || a.split_once('=').is_some_and(|(_, x)| x == v))
+    };
+    if let Some(ContextValue::String(v)) = e.get(ContextKind::InvalidValue) {
+        prop_assert!(given(v), "invalid value {v:?} is not in {args:?}: {text}");
+    }
+    if let Some(ContextValue::String(v)) = e.get(ContextKind::InvalidSubcommand) {
+        prop_assert!(
+            given(v),
+            "invalid subcommand {v:?} is not in {args:?}: {text}"
+        );
+        prop_assert!(text.contains(v.as_str()), "{text}");
+    }
+    if let Some(ContextValue::String(a)) = e.get(ContextKind::InvalidArg) {
+        prop_assert!(text.contains(a.as_str()), "{text}");
+        if e.kind() == ErrorKind::UnknownArgument {
+            prop_assert!(
+                args.iter().any(|t| t.starts_with(a.as_str())),
+                "unknown argument {a:?} is not in {args:?}: {text}"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The value `args` gives `flag` last (`--flag=V` or `--flag V`) before any `--`, as clap reads it.
+fn flag_value(args: &[String], flag: &str) -> Option<String> {
+    let mut found = None;
+    let mut i = 0;
+    while i < args.len() && args[i] != "--" {
+        if let Some(v) = args[i].strip_prefix(&format!("{flag}=")) {
+            found = Some(v.to_string());
+        } else if args[i] == flag {
+            found = args.get(i + 1).cloned();
+            i += 1;
+        }
+        i += 1;
+    }
+    found
+}
+
 #[test]
 fn cli_survives_random_argument_vectors() {
     Cli::command().debug_assert();
@@ -458,9 +510,7 @@ fn cli_survives_random_argument_vectors() {
             match Cli::try_parse_from(argv) {
                 Err(e) => {
                     rejected.fetch_add(1, Ordering::Relaxed);
-                    let _ = e.kind();
-                    let text = e.render().to_string();
-                    prop_assert!(!text.is_empty());
+                    check_rejection(&e, &args)?;
                 }
                 Ok(cli) => {
                     parsed.fetch_add(1, Ordering::Relaxed);
@@ -477,6 +527,11 @@ fn cli_survives_random_argument_vectors() {
                         }
                         if let Some(t) = r.threads {
                             prop_assert!((1..=wavestrike::cli::MAX_THREADS).contains(&t));
+                            // The accepted count is the one given, not a default or a neighbour.
+                            prop_assert_eq!(
+                                flag_value(&args, "--threads").and_then(|v| v.parse().ok()),
+                                Some(t)
+                            );
                         }
                     }
                 }

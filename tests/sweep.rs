@@ -361,6 +361,51 @@ fn close(a: Option<f64>, b: Option<f64>) {
     }
 }
 
+/// The maximum clearable depth as docs/sweeps.md defines it, written independently of the
+/// library: the cleared range ends at the first depth whose P(r ≤ R) is below `required` or
+/// missing (not reached); a depth that fails after a cleared one is crossed by linear
+/// interpolation of P between the two; none when the shallowest depth fails.
+fn deepest_cleared(depths: &[f64], p: &[Option<f64>], required: f64) -> Option<f64> {
+    let cleared = |x: &Option<f64>| x.is_some_and(|v| v >= required);
+    match p.iter().position(|x| !cleared(x)) {
+        None => depths.last().copied(),
+        Some(0) => None,
+        Some(k) => {
+            let (h0, h1, p0) = (depths[k - 1], depths[k], p[k - 1].unwrap());
+            Some(match p[k] {
+                None => h0,
+                Some(p1) => h0 + (h1 - h0) * (p0 - required) / (p0 - p1),
+            })
+        }
+    }
+}
+
+/// Hand-worked: P = 0.99, 0.95, 0.85, 0.5 at 10, 20, 30, 40 m with 0.9 required crosses between
+/// 20 m (0.95) and 30 m (0.85) halfway, at 25 m; 0.8 required crosses between 30 m (0.85) and
+/// 40 m (0.5) a seventh of the way, at 30 + 10/7 m.
+#[test]
+fn max_clearable_depth_of_a_hand_worked_case() {
+    let depths = [10.0, 20.0, 30.0, 40.0];
+    let p = [Some(0.99), Some(0.95), Some(0.85), Some(0.5)];
+    let near = |got: Option<f64>, want: f64| {
+        assert!(
+            got.is_some_and(|g| (g - want).abs() < 1e-12),
+            "{got:?} vs {want}"
+        )
+    };
+    near(max_clearable_depth(&depths, &p, 0.9), 25.0);
+    near(max_clearable_depth(&depths, &p, 0.8), 30.0 + 10.0 / 7.0);
+    // Every depth cleared: the deepest; the shallowest failing: none.
+    near(max_clearable_depth(&depths, &p, 0.4), 40.0);
+    assert_eq!(max_clearable_depth(&depths, &p, 0.995), None);
+    // 30 m not reached: the range ends at the last depth reached, 20 m.
+    let unreached = [Some(0.99), Some(0.95), None, None];
+    near(max_clearable_depth(&depths, &unreached, 0.9), 20.0);
+    // The independent version above agrees on the same numbers.
+    near(deepest_cleared(&depths, &p, 0.9), 25.0);
+    near(deepest_cleared(&depths, &unreached, 0.9), 20.0);
+}
+
 #[test]
 fn run_writes_the_clearance_dataset_and_figures() {
     let dir = tempfile::tempdir().unwrap();
@@ -427,7 +472,7 @@ fn run_writes_the_clearance_dataset_and_figures() {
         let probs: Vec<Option<f64>> = (0..4)
             .map(|d| p.is_valid(ci * 4 + d).then(|| p.value(ci * 4 + d)))
             .collect();
-        let want_max = max_clearable_depth(&depths, &probs, 0.9);
+        let want_max = deepest_cleared(&depths, &probs, 0.9);
         for d in 0..4 {
             let row = ci * 4 + d;
             assert_eq!(case_name(row), c["name"].as_str().unwrap());
@@ -445,7 +490,7 @@ fn run_writes_the_clearance_dataset_and_figures() {
                 q50.is_valid(row).then(|| q50.value(row)),
                 ds["q50_m"].as_f64(),
             );
-            assert_eq!(maxd.is_valid(row).then(|| maxd.value(row)), want_max);
+            close(maxd.is_valid(row).then(|| maxd.value(row)), want_max);
         }
     }
     // The sweep's extremes differ in outcome: a gentle sea clears deeper than a rough one.

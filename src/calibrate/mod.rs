@@ -162,7 +162,7 @@ impl Problem {
         freed: Freed,
         threads: Option<usize>,
     ) -> Result<Problem, CalibrationError> {
-        let config = match config.or_else(|| base.file.calibration.clone()) {
+        let config = match config.or_else(|| base.calibration.clone()) {
             Some(c) => c,
             None => {
                 return Err(CalibrationError::Setup {

@@ -45,7 +45,7 @@ fn core(c: &mut Criterion) {
         b.iter(|| rk4_step(&dynamics, black_box(&y0), black_box(&f0), 1e-4))
     });
     c.bench_function("dp54 step", |b| {
-        let mut stages: DopriStages = [f0; 7];
+        let mut stages: DopriStages<{ wavestrike::model::STATE_LEN }> = [f0; 7];
         b.iter(|| {
             stages[0] = black_box(f0);
             dopri_step(

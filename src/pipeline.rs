@@ -14,6 +14,7 @@ use serde::Serialize;
 use crate::config::{Case, Pipeline, Sampling};
 use crate::integrate::{integrate, IntegrationOutcome, StopReason, TrajectoryRecorder};
 use crate::model::dynamics::{Dynamics, State, STATE_LEN};
+pub use crate::model::Trajectory;
 use crate::slicing::DepthCrossing;
 use crate::slope::{self, AzimuthMode, SlopeMember, SlopePdf};
 use crate::stats::{self, DriftStatistics};
@@ -154,18 +155,15 @@ pub fn entry_state(
     )
 }
 
-/// A recorded trajectory: (t, state) samples.
-pub type Trajectory = Vec<(f64, State)>;
-
 /// Integrate from an entry state with the pipeline's depths, integrator and stops, recording one
-/// sample in `record_every` when asked. Everything a member's result depends on besides its
+/// sample in `record_every` when asked, with the model's diagnostics at each sample. Everything a member's result depends on besides its
 /// labels is in (`y0`, `record_every`) and the pipeline-wide settings.
 pub fn integrate_entry(
     dynamics: &Dynamics,
     pipeline: &Pipeline,
     y0: State,
     record_every: Option<usize>,
-) -> (IntegrationOutcome, Option<Trajectory>) {
+) -> (IntegrationOutcome<STATE_LEN>, Option<Trajectory>) {
     let f = &pipeline.file;
     match record_every {
         Some(every) => {
@@ -178,7 +176,7 @@ pub fn integrate_entry(
                 &f.stopping,
                 &mut rec,
             );
-            (o, Some(rec.finish()))
+            (o, Some(Trajectory::new(dynamics, rec.finish())))
         }
         None => (
             integrate(
@@ -197,7 +195,7 @@ pub fn integrate_entry(
 fn member_result(
     case_index: usize,
     member: &SlopeMember,
-    outcome: IntegrationOutcome,
+    outcome: IntegrationOutcome<STATE_LEN>,
     trajectory: Option<Arc<Trajectory>>,
 ) -> MemberResult {
     MemberResult {
@@ -389,7 +387,7 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
         (entry_state(&dynamics, pipeline, *ci, m), record)
     }));
     let mut uses = shared.uses();
-    let mut outcomes: Vec<Option<(IntegrationOutcome, Option<Arc<Trajectory>>)>> = shared
+    let mut outcomes: Vec<Option<(IntegrationOutcome<STATE_LEN>, Option<Arc<Trajectory>>)>> = shared
         .jobs
         .par_iter()
         .zip(uses.par_iter())

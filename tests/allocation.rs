@@ -11,6 +11,7 @@ use wavestrike::fixtures::{self, PAPER_DEPTHS_M};
 use wavestrike::integrate::{
     integrate, IntegrationOutcome, Method, StopReason, TrajectoryRecorder,
 };
+use wavestrike::model::STATE_LEN;
 
 struct CountingAllocator;
 
@@ -53,7 +54,7 @@ fn allocations_on_this_thread() -> u64 {
 
 /// The D0 member with `method`'s default settings: its outcome and the allocations the
 /// call made.
-fn d0_member(method: Method) -> (IntegrationOutcome, u64) {
+fn d0_member(method: Method) -> (IntegrationOutcome<STATE_LEN>, u64) {
     let dynamics = fixtures::d0_dynamics();
     let y0 = fixtures::reference_initial_state(1.0, 0.0);
     let settings = fixtures::integrator(method);

@@ -7,12 +7,15 @@ pub mod coefficients;
 pub mod dynamics;
 pub mod entry;
 pub mod kernels;
+mod ode;
+pub mod trajectory;
 
 use serde::{Deserialize, Serialize};
 
 pub use coefficients::{CoefficientModel, Coefficients};
 pub use dynamics::{Diagnostics, Dynamics, State, STATE_LEN};
 pub use entry::{EntryBody, EntryModel, EntrySettings};
+pub use trajectory::Trajectory;
 
 /// A1: what the attack angle α of eqs 8-12 measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

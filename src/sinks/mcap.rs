@@ -38,7 +38,7 @@ use super::mcap_writer::{ChunkCompression, McapWriteOptions, McapWriter};
 use super::proto;
 use super::SinkError;
 use crate::config::{McapCompression, Pipeline, Sampling};
-use crate::model::dynamics::{orientation, Dynamics, State};
+use crate::model::dynamics::{orientation, Diagnostics, Dynamics, State};
 use crate::output::shard_label;
 use crate::pipeline::{CaseResult, MemberResult, RunResult, Shard};
 use crate::slicing::DepthCrossing;
@@ -181,6 +181,8 @@ pub fn write_run(
 /// Everything one case's file is made of.
 pub struct CaseInput<'a> {
     pub pipeline: &'a Pipeline,
+    /// The model, for the run info's inertias (the per-sample diagnostics come recorded with
+    /// the trajectories).
     pub dynamics: &'a Dynamics,
     pub shard: Shard,
     pub case_index: usize,
@@ -246,6 +248,8 @@ struct Track<'a> {
     member: &'a MemberResult,
     /// The finite prefix of the recorded trajectory (a failed member may end in a non-finite state).
     samples: &'a [(f64, State)],
+    /// The diagnostics recorded with each of `samples`.
+    diagnostics: &'a [Diagnostics],
     items: Vec<Item>,
     next: usize,
     wake_every: usize,
@@ -255,21 +259,13 @@ struct Track<'a> {
     state: proto::BodyState,
 }
 
-fn finite_prefix(samples: &[(f64, State)]) -> &[(f64, State)] {
-    let n = samples
-        .iter()
-        .position(|(t, y)| !t.is_finite() || y.iter().any(|v| !v.is_finite()))
-        .unwrap_or(samples.len());
-    &samples[..n]
-}
-
 impl<'a> Track<'a> {
     fn new(member: &'a MemberResult) -> Track<'a> {
-        let samples = member
+        let (samples, diagnostics) = member
             .trajectory
             .as_deref()
-            .map(|t| finite_prefix(t))
-            .unwrap_or(&[]);
+            .map(|t| t.finite())
+            .unwrap_or((&[], &[]));
         let n = samples.len();
         let mut items = Vec::with_capacity(n + member.crossings.len() + 1);
         // Crossings in time order, each after the samples at or before it (its frame's transform
@@ -320,6 +316,7 @@ impl<'a> Track<'a> {
         Track {
             member,
             samples,
+            diagnostics,
             items,
             next: 0,
             wake_every: n.div_ceil(WAKE_UPDATES).max(1),
@@ -540,11 +537,10 @@ fn scene_update(geo: &SceneGeometry, track: &Track, i: usize, ns: u64) -> fg::Sc
     }
 }
 
-/// Fill the member's body-state template for sample `(t, y)`; diagnostics computed once here.
-/// Derived quantities are narrowed to f32 on purpose (see body_state.proto).
-fn fill_state(s: &mut proto::BodyState, dynamics: &Dynamics, t: f64, y: &State, ns: u64) {
+/// Fill the member's body-state template for sample `(t, y)` with the diagnostics `d` recorded
+/// there. Derived quantities are narrowed to f32 on purpose (see body_state.proto).
+fn fill_state(s: &mut proto::BodyState, d: &Diagnostics, t: f64, y: &State, ns: u64) {
     let q = orientation(y);
-    let d = dynamics.diagnostics(y);
     let (roll, pitch, yaw) = q.euler_angles();
     s.timestamp = Some(pb_time(ns));
     s.t_s = t;
@@ -910,7 +906,7 @@ pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, 
                 });
                 track.tf.rotation = fg_quat(&q);
                 out.put(ch.tf, ns, &track.tf)?;
-                fill_state(&mut track.state, input.dynamics, t, &y, ns);
+                fill_state(&mut track.state, &track.diagnostics[i], t, &y, ns);
                 out.put(ch.body_state, ns, &track.state)?;
                 if track.is_scene_sample(i) {
                     let scene = scene_update(&geo, track, i, ns);

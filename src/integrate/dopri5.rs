@@ -1,0 +1,409 @@
+//! Adaptive Dormand-Prince 5(4) (Dormand & Prince 1980; Hairer, Nørsett & Wanner, DOPRI5): the
+//! tableau, one trial step, the PI step-size controller and the landing on kinks.
+
+use super::dense::DopriDense;
+use super::events::kink_in_step;
+use super::{combine, IntegratorSettings, OdeSystem, Step, StepStats, Stepper, StopReason};
+
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+// Error estimate coefficients (5th minus 4th order).
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+
+/// After crossing a kink, a step may be at most this multiple of the time since the kink: the
+/// solution there behaves like (t − t_kink)^1.7, and the error estimate holds only for steps short
+/// against the distance to the singularity.
+const KINK_GROWTH: f64 = 2.0;
+
+/// How closely a kink is located, as a fraction of the kink step: the crossing step is centred on
+/// it to this fraction (the root search stops there instead of at the last bits).
+const KINK_LOCATION_TOLERANCE: f64 = 1e-3;
+
+/// A trial that finds the kink no more than this fraction of a kink step beyond half a kink step
+/// from its start is not shortened to land a sliver before the kink: the kink step starts where
+/// the trial did, with the kink a little past its midpoint. Located on each trial's own
+/// interpolant, a kink moves by round-off and the location tolerance, so a landing step often
+/// found it again just beyond half a kink step away; its sliver of a landing step (< 0.1 µs before
+/// 27 of the D0 member's 126 crossings) was followed by steps regrowing ×10 at a time from
+/// nanoseconds. Without those the drift no longer scatters with the entry state's last bits, and
+/// takes ~3.5 % fewer right-hand sides.
+const KINK_CENTRING_SLACK: f64 = 0.1;
+
+/// ln 1e-4: floor of the previous error in the PI controller (Hairer's DOPRI5 `facold`).
+const LN_ERR_PREV_FLOOR: f64 = -9.210_340_371_976_182;
+
+/// Floor of the error's mean square in the PI controller: (1e-10)², Hairer's DOPRI5 floor of
+/// the norm, so that an exact step grows by the growth cap rather than to infinity.
+const ERR_MEAN_SQUARE_FLOOR: f64 = 1e-20;
+
+/// Bounds of the step-size factor (Hairer's DOPRI5 `fac1`, `fac2`): no step shrinks below a
+/// fifth of the last, and none grows more than tenfold (nor at all right after a rejection).
+const MIN_FACTOR: f64 = 0.2;
+const MAX_GROWTH: f64 = 10.0;
+const MAX_GROWTH_AFTER_REJECTION: f64 = 1.0;
+
+/// The factor a trial with a non-finite error shrinks by.
+const NON_FINITE_FACTOR: f64 = 0.1;
+
+/// One Dormand-Prince trial: the 5th-order solution and the mean square of the scaled error
+/// (≤ 1 accepts; its square root is Hairer's RMS error norm, which the controller never needs:
+/// the next step's size waits for it, so it skips the square root).
+/// Its stages stay in the caller's [`DopriStages`], where the next step and the dense output
+/// read them: a trial moves no stage.
+#[derive(Debug, Clone, Copy)]
+pub struct DopriStep<const N: usize> {
+    pub y1: [f64; N],
+    pub error_mean_square: f64,
+}
+
+/// The seven stage derivatives of a DP5(4) step: `[0]` = f(y) (given; FSAL from the step
+/// before), `[1..6]` the inner stages, `[6]` = f(y1).
+pub type DopriStages<const N: usize> = [[f64; N]; 7];
+
+/// Σ v_i as a balanced tree (pairs, then pairs of pairs, an odd one out carried up): for 13
+/// terms 4 additions deep instead of 12 in a row (the error norm is on the path from a trial's
+/// last stage to the next trial's first).
+#[inline(always)]
+fn tree_sum<const N: usize>(v: &[f64; N]) -> f64 {
+    let mut level = *v;
+    let mut n = N;
+    while n > 1 {
+        let half = n / 2;
+        for i in 0..half {
+            level[i] = level[2 * i] + level[2 * i + 1];
+        }
+        if n % 2 == 1 {
+            level[half] = level[n - 1];
+        }
+        n = n.div_ceil(2);
+    }
+    if N == 0 {
+        0.0
+    } else {
+        level[0]
+    }
+}
+
+/// One trial step of size `h` from `y`, with `k[0]` = f(y) given; fills `k[1..7]`.
+#[inline]
+pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
+    sys: &S,
+    y: &[f64; N],
+    k: &mut DopriStages<N>,
+    h: f64,
+    rtol: f64,
+    atol: f64,
+) -> DopriStep<N> {
+    k[1] = sys.rhs(&combine(y, h, [(A21, &k[0])]));
+    k[2] = sys.rhs(&combine(y, h, [(A31, &k[0]), (A32, &k[1])]));
+    k[3] = sys.rhs(&combine(y, h, [(A41, &k[0]), (A42, &k[1]), (A43, &k[2])]));
+    k[4] = sys.rhs(&combine(
+        y,
+        h,
+        [(A51, &k[0]), (A52, &k[1]), (A53, &k[2]), (A54, &k[3])],
+    ));
+    k[5] = sys.rhs(&combine(
+        y,
+        h,
+        [
+            (A61, &k[0]),
+            (A62, &k[1]),
+            (A63, &k[2]),
+            (A64, &k[3]),
+            (A65, &k[4]),
+        ],
+    ));
+    let y1 = combine(
+        y,
+        h,
+        [
+            (A71, &k[0]),
+            (A73, &k[2]),
+            (A74, &k[3]),
+            (A75, &k[4]),
+            (A76, &k[5]),
+        ],
+    );
+    // The scales and the error's first five terms are ready before the last stage is.
+    let mut inv_scale = [0.0; N];
+    let mut err_early = [0.0; N];
+    for i in 0..N {
+        inv_scale[i] = 1.0 / (atol + rtol * y[i].abs().max(y1[i].abs()));
+        err_early[i] =
+            h * (E1 * k[0][i] + E3 * k[2][i] + E4 * k[3][i] + E5 * k[4][i] + E6 * k[5][i]);
+    }
+    k[6] = sys.rhs(&y1);
+    let h_e7 = h * E7;
+    let squares: [f64; N] = std::array::from_fn(|i| {
+        let scaled = (err_early[i] + h_e7 * k[6][i]) * inv_scale[i];
+        scaled * scaled
+    });
+    DopriStep {
+        y1,
+        error_mean_square: tree_sum(&squares) * (1.0 / N as f64),
+    }
+}
+
+/// The PI step-size controller (Gustafsson; Hairer & Wanner II.4), on the mean square of the
+/// scaled error.
+#[derive(Debug, Clone)]
+pub struct PiController {
+    safety: f64,
+    /// β: exponent on the last accepted error.
+    beta: f64,
+    /// α = 1/5 − 3β/4: exponent on this error.
+    alpha: f64,
+    /// ln of the last accepted error, floored (Hairer's DOPRI5 starts it at and floors it to 1e-4).
+    ln_err_prev: f64,
+}
+
+impl PiController {
+    pub fn new(safety_factor: f64, pi_beta: f64) -> PiController {
+        PiController {
+            safety: safety_factor,
+            beta: pi_beta,
+            alpha: 0.2 - 0.75 * pi_beta,
+            ln_err_prev: LN_ERR_PREV_FLOOR,
+        }
+    }
+
+    /// The factor on the step size after an accepted trial with error mean square `err_ms`
+    /// (≤ 1), growing at most by `growth_cap`; remembers the error for the next.
+    #[inline]
+    pub fn accepted(&mut self, err_ms: f64, growth_cap: f64) -> f64 {
+        // err^(−α) · err_prev^β through logarithms: one ln and one exp per step;
+        // ln err = ½ ln(mean square), floored at ln 1e-10 as in Hairer's DOPRI5.
+        let ln_err = 0.5 * err_ms.max(ERR_MEAN_SQUARE_FLOOR).ln();
+        let factor = (self.safety * (self.beta * self.ln_err_prev - self.alpha * ln_err).exp())
+            .clamp(MIN_FACTOR, growth_cap);
+        self.ln_err_prev = ln_err.max(LN_ERR_PREV_FLOOR);
+        factor
+    }
+
+    /// The factor on the step size after a rejected trial with error mean square `err_ms`
+    /// (> 1, or not finite).
+    #[inline]
+    pub fn rejected(&self, err_ms: f64) -> f64 {
+        if err_ms.is_finite() {
+            // err^(−1/5) = (mean square)^(−1/10).
+            (self.safety * err_ms.powf(-0.1)).clamp(MIN_FACTOR, 1.0)
+        } else {
+            NON_FINITE_FACTOR
+        }
+    }
+}
+
+/// The adaptive DP5(4) stepper: trials until one is accepted, and the landing on kinks.
+#[derive(Debug, Clone)]
+pub struct Dopri5<const N: usize> {
+    rtol: f64,
+    atol: f64,
+    max_step_s: f64,
+    min_step_s: f64,
+    project: bool,
+    /// The kink step (s) when landing on kinks, `None` for plain error control.
+    kink_step_s: Option<f64>,
+    controller: PiController,
+    /// The next trial's size (s).
+    h_s: f64,
+    last_rejected: bool,
+    /// Time of the last kink crossed, while the steps after it are still growing away from it.
+    kink_at_s: Option<f64>,
+    /// The kink function at the current state (recomputed when a step is accepted).
+    kink_g: Option<f64>,
+    /// The stages of the last trial (`stages[0]` is f at its start).
+    stages: DopriStages<N>,
+    /// The last accepted y1 as the step computed it (before the projection), for the dense output.
+    y1_computed: [f64; N],
+}
+
+impl<const N: usize> Dopri5<N> {
+    /// The stepper for an integration from `y0`.
+    pub fn new<S: OdeSystem<N>>(sys: &S, y0: &[f64; N], settings: &IntegratorSettings) -> Self {
+        Dopri5 {
+            rtol: settings.rtol,
+            atol: settings.atol,
+            max_step_s: settings.max_step_s,
+            min_step_s: settings.min_step_s,
+            project: settings.renormalise_quaternion,
+            kink_step_s: settings.land_on_kinks.then_some(settings.kink_step_s),
+            controller: PiController::new(settings.safety_factor, settings.pi_beta),
+            h_s: settings.initial_step_s.min(settings.max_step_s),
+            last_rejected: false,
+            kink_at_s: None,
+            kink_g: if settings.land_on_kinks {
+                sys.kink_function(y0)
+            } else {
+                None
+            },
+            stages: [[0.0; N]; 7],
+            y1_computed: [0.0; N],
+        }
+    }
+
+    /// A trial of size `h_s` from `t_s` that crosses a kink is redone so that the kink is crossed
+    /// by one short step centred on it, whatever its (there unreliable) error estimate says:
+    /// returns the size of the redo, or `None` when this trial is the step that crosses it (then
+    /// remembered) or crosses none.
+    #[inline]
+    fn kink_redo<S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t_s: f64,
+        y: &[f64; N],
+        trial: &DopriStep<N>,
+        h_s: f64,
+        kink_step_s: f64,
+    ) -> Option<f64> {
+        let theta_tolerance = KINK_LOCATION_TOLERANCE * kink_step_s / h_s;
+        let stages = &self.stages;
+        let theta = kink_in_step(
+            sys,
+            self.kink_g,
+            &trial.y1,
+            || DopriDense::new(stages, y, &trial.y1, h_s),
+            theta_tolerance,
+        )?;
+        let to_kink = theta * h_s;
+        let half = 0.5 * kink_step_s;
+        let slack = KINK_CENTRING_SLACK * kink_step_s;
+        if to_kink > half + slack {
+            Some(to_kink - half)
+        } else if h_s > kink_step_s {
+            Some(kink_step_s)
+        } else {
+            // This (short) trial crosses the kink: remember where it is.
+            self.kink_at_s = Some(t_s + to_kink);
+            None
+        }
+    }
+}
+
+impl<const N: usize> Stepper<N> for Dopri5<N> {
+    type Dense = DopriDense<N>;
+
+    #[inline]
+    fn step<S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t_s: f64,
+        y: &[f64; N],
+        f: &[f64; N],
+        t_end_s: f64,
+        stats: &mut StepStats,
+    ) -> Result<Step<N>, StopReason> {
+        loop {
+            let h_s = self.h_s.min(t_end_s - t_s);
+            self.stages[0] = *f;
+            let trial = dopri_step(sys, y, &mut self.stages, h_s, self.rtol, self.atol);
+            stats.rhs_evaluations += 6;
+            // The mean square of the scaled error: ≤ 1 exactly when the RMS norm is.
+            let err_ms = trial.error_mean_square;
+            if let Some(kink_step_s) = self.kink_step_s.filter(|_| err_ms.is_finite()) {
+                if let Some(h_redo) = self.kink_redo(sys, t_s, y, &trial, h_s, kink_step_s) {
+                    stats.rejected += 1;
+                    self.h_s = h_redo;
+                    self.last_rejected = true;
+                    continue;
+                }
+            }
+            if !err_ms.is_finite() || err_ms > 1.0 {
+                stats.rejected += 1;
+                self.h_s = h_s * self.controller.rejected(err_ms);
+                self.last_rejected = true;
+                if self.h_s < self.min_step_s {
+                    return Err(if err_ms.is_finite() {
+                        StopReason::StepSizeUnderflow
+                    } else {
+                        StopReason::NonFiniteState
+                    });
+                }
+                continue;
+            }
+            let growth_cap = if self.last_rejected {
+                MAX_GROWTH_AFTER_REJECTION
+            } else {
+                MAX_GROWTH
+            };
+            let factor = self.controller.accepted(err_ms, growth_cap);
+            self.h_s = (h_s * factor).min(self.max_step_s);
+            if let Some(t_kink) = self.kink_at_s {
+                let since = t_s + h_s - t_kink;
+                if since > 0.0 && self.h_s > KINK_GROWTH * since {
+                    self.h_s = KINK_GROWTH * since;
+                } else if self.h_s <= KINK_GROWTH * since {
+                    self.kink_at_s = None;
+                }
+            }
+            self.last_rejected = false;
+            self.y1_computed = trial.y1;
+            let mut y1 = trial.y1;
+            if self.project {
+                sys.project(&mut y1);
+            }
+            if self.kink_g.is_some() {
+                self.kink_g = sys.kink_function(&y1);
+            }
+            return Ok(Step {
+                h_s,
+                y1,
+                f1: self.stages[6],
+            });
+        }
+    }
+
+    fn dense_output(&self, y0: &[f64; N], _f0: &[f64; N], step: &Step<N>) -> DopriDense<N> {
+        DopriDense::new(&self.stages, y0, &self.y1_computed, step.h_s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn after_a_step_below_the_floor_the_next_growth_uses_the_floor() {
+        // Hairer's defaults: safety 0.9, β = 0.04, so α = 0.2 − 0.75 · 0.04 = 0.17.
+        let mut c = PiController::new(0.9, 0.04);
+        // First step, error 1e-6 (mean square 1e-12), with the previous error starting at the
+        // floor 1e-4: 0.9 · (1e-4)^0.04 · (1e-6)^−0.17 = 0.9 · 10^(−0.16 + 1.02) = 0.9 · 10^0.86.
+        let first = c.accepted(1e-12, MAX_GROWTH);
+        assert!((first - 0.9 * 7.244_359_600_749_901).abs() < 1e-12, "{first}");
+        // Second step, error 1e-2 (mean square 1e-4). The previous error, 1e-6, is below the
+        // floor, so it counts as 1e-4: 0.9 · 10^(−0.16 + 0.34) = 0.9 · 10^0.18. (Without the
+        // floor: 0.9 · 10^(−0.24 + 0.34) = 0.9 · 10^0.1 = 1.1331.)
+        let second = c.accepted(1e-4, MAX_GROWTH);
+        assert!((second - 0.9 * 1.513_561_248_436_208_2).abs() < 1e-12, "{second}");
+    }
+
+    #[test]
+    fn the_balanced_sum_adds_every_term() {
+        let v: [f64; 13] = std::array::from_fn(|i| (i + 1) as f64);
+        assert_eq!(tree_sum(&v), 91.0);
+        assert_eq!(tree_sum(&[2.5]), 2.5);
+        assert_eq!(tree_sum(&[1.0, 2.0, 4.0]), 7.0);
+    }
+}

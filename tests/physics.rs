@@ -7,7 +7,9 @@ use wavestrike::fixtures::{self, PAPER_DEPTHS_M, REFERENCE_SLOPES};
 use wavestrike::integrate::{
     integrate, IntegratorSettings, Method, StopReason, StopSettings, TrajectoryRecorder,
 };
-use wavestrike::model::dynamics::{angular_velocity, make_state, orientation, Dynamics, State};
+use wavestrike::model::dynamics::{
+    angular_velocity, make_state, orientation, Dynamics, State, STATE_LEN,
+};
 use wavestrike::model::{CoefficientModel, ModelSwitches};
 
 fn mk84() -> BodySpec {
@@ -19,7 +21,7 @@ fn run(
     y0: State,
     depths: &[f64],
     settings: &IntegratorSettings,
-) -> wavestrike::integrate::IntegrationOutcome {
+) -> wavestrike::integrate::IntegrationOutcome<STATE_LEN> {
     integrate(
         dynamics,
         y0,
@@ -47,7 +49,7 @@ fn dp(rtol: f64) -> IntegratorSettings {
     }
 }
 
-fn drifts(o: &wavestrike::integrate::IntegrationOutcome) -> Vec<f64> {
+fn drifts(o: &wavestrike::integrate::IntegrationOutcome<STATE_LEN>) -> Vec<f64> {
     o.crossings
         .iter()
         .map(|c| c.as_ref().expect("depth reached").drift_m())
@@ -597,16 +599,23 @@ fn the_broadside_function_changes_sign_exactly_at_alpha_pi_over_2() {
     assert_eq!(constant.broadside_function(&y), None);
 }
 
-/// Records the shortest accepted step.
+/// Records the shortest accepted step. The last observation of a member that reaches its
+/// deepest depth is the crossing, inside a step rather than at its end: the interval before it
+/// can be arbitrarily short, so an interval counts only once another observation follows it.
 struct ShortestStep {
     last_t: Option<f64>,
+    /// The interval up to the latest observation, not yet known to be a whole step.
+    pending_s: Option<f64>,
     shortest_s: f64,
 }
 
-impl wavestrike::integrate::StepObserver for ShortestStep {
+impl wavestrike::integrate::StepObserver<STATE_LEN> for ShortestStep {
     fn observe(&mut self, t_s: f64, _y: &State) {
+        if let Some(step) = self.pending_s.take() {
+            self.shortest_s = self.shortest_s.min(step);
+        }
         if let Some(last) = self.last_t {
-            self.shortest_s = self.shortest_s.min(t_s - last);
+            self.pending_s = Some(t_s - last);
         }
         self.last_t = Some(t_s);
     }
@@ -624,6 +633,7 @@ fn no_sliver_steps_before_a_kink() {
     for s in [0.3, 1.0, 2.0] {
         let mut observer = ShortestStep {
             last_t: None,
+            pending_s: None,
             shortest_s: f64::INFINITY,
         };
         let y0 = fixtures::reference_initial_state(s, 0.0);

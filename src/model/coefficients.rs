@@ -343,17 +343,20 @@ mod tests {
             let a = std::f64::consts::PI * k as f64 / 400.0;
             for &q in &[0.3f64, 55.0] {
                 let plain = {
-                    // Eqs 8-10 written out with the transcendental calls of the paper.
+                    // Eqs 8-12 as model.md §2.4 prints them (Ω = 0), with libm's `powf`, `sin`
+                    // and `exp` rather than the kernels: θ1 = π (2α/π)^1.8, θ2 = 2π (2α/π − 1)^0.7.
                     let q02 = q.powf(0.2);
                     let d = a - FRAC_PI_2;
                     let cd = 0.02 + 0.35 * (-2.0 * d * d).exp() * q02;
                     let (cl, cm) = if a <= FRAC_PI_2 {
+                        let theta1 = PI * (2.0 * a / PI).powf(1.8);
                         (
-                            0.35 * theta1(a).sin() * q02,
+                            0.35 * theta1.sin() * q02,
                             0.07 * (2.0 * a).sin() * q.powf(-0.2),
                         )
                     } else {
-                        (0.1 * theta2(a).sin(), 0.02 * (2.0 * a).sin() * q.powf(0.5))
+                        let theta2 = 2.0 * PI * (2.0 * a / PI - 1.0).powf(0.7);
+                        (0.1 * theta2.sin(), 0.02 * (2.0 * a).sin() * q.powf(0.5))
                     };
                     (cd, cl, cm)
                 };

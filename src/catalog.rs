@@ -448,7 +448,7 @@ fn inspect_run(root: &Path, rel: &str) -> RunEntry {
         pipeline_sha256: text
             .as_deref()
             .map(|t| crate::integrity::sha256_hex(t.as_bytes())),
-        seed: pipeline.as_ref().map(|p| p.file.seed),
+        seed: pipeline.as_ref().map(|p| p.seed),
         crate_version: summary
             .as_ref()
             .map(|s| s.crate_version.clone())
@@ -521,7 +521,7 @@ fn case_rows(summary: Option<&Summary>, pipeline: Option<&Pipeline>) -> Vec<Case
                 slope_sigma: Some(c.slope_sigma),
                 members: Some(c.member_count()),
                 depth_m: Some(h),
-                clearance_radius_m: Some(p.file.statistics.clearance_radius_m),
+                clearance_radius_m: Some(p.statistics.clearance_radius_m),
                 ..CaseDepth::default()
             })
         })

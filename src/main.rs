@@ -57,7 +57,7 @@ fn load_pipeline(path: Option<&PathBuf>) -> anyhow::Result<Pipeline> {
 fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
     let mut pipeline = load_pipeline(args.pipeline.as_ref())?;
     if let Some(id) = &args.run_id {
-        pipeline.file.run_id = Some(id.clone());
+        pipeline.run_id = Some(id.clone());
     }
     let request = resolve_shard_request(args.shard_index, args.shard_count, |n| {
         std::env::var(n).ok()
@@ -77,7 +77,7 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
     let shard = decision.shard;
     let guard = prepare_out(&out, &pipeline, shard, args.force)?;
     // A shard joining or resuming a run carries the run's id (recorded in OUT).
-    pipeline.file.run_id = Some(guard.run_id.clone());
+    pipeline.run_id = Some(guard.run_id.clone());
     if !args.quiet {
         print_notes(&guard.notes);
     }

@@ -699,7 +699,7 @@ fn merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputE
         run_id,
         pipeline: pipeline.name().to_string(),
         pipeline_sha256: pipeline.hash(),
-        seed: pipeline.file.seed,
+        seed: pipeline.seed,
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
         shard_count,
         complete: completed.len() as u32 == shard_count,
@@ -774,11 +774,11 @@ pub fn write_run(
 ) -> Result<RunReport, OutputError> {
     // Every sink reads the run id from the pipeline: make it the directory's (adopted on resume).
     let with_id;
-    let pipeline = if pipeline.file.run_id.as_deref() == Some(dir.run_id.as_str()) {
+    let pipeline = if pipeline.run_id.as_deref() == Some(dir.run_id.as_str()) {
         pipeline
     } else {
         let mut p = pipeline.clone();
-        p.file.run_id = Some(dir.run_id.clone());
+        p.run_id = Some(dir.run_id.clone());
         with_id = p;
         &with_id
     };
@@ -817,7 +817,7 @@ pub fn write_run(
         clock.time("summary", || Ok(summary.write(&dir.path(SUMMARY_FILE))?))?;
         files.push(SUMMARY_FILE.to_string());
         table = summary.table();
-        let outputs = &pipeline.file.outputs;
+        let outputs = &pipeline.outputs;
         if outputs.report || outputs.figures {
             let depths = pipeline.depths_m().len();
             let tables: Vec<DriftTable> = result
@@ -846,13 +846,13 @@ pub fn write_run(
                 })?);
             }
         }
-        if pipeline.file.sweep.is_some() {
+        if pipeline.sweep.is_some() {
             let stats: Vec<&[_]> = result.cases.iter().map(|c| &c.statistics[..]).collect();
             files.extend(clearance_outputs(dir, pipeline, &stats, &mut clock)?);
         }
         whole_summary = Some(summary);
     }
-    if pipeline.file.outputs.parquet {
+    if pipeline.outputs.parquet {
         clock.time("parquet", || {
             files.extend(parquet::write_shard(&dir.root, pipeline, &result)?);
             if let Some(summary) = &whole_summary {
@@ -862,7 +862,7 @@ pub fn write_run(
         })?;
     }
 
-    if pipeline.file.outputs.mcap.enabled {
+    if pipeline.outputs.mcap.enabled {
         let written = clock.time(crate::sinks::mcap::SINK_NAME, || {
             Ok(crate::sinks::mcap::write_run(&dir.root, pipeline, &result)?)
         })?;
@@ -873,7 +873,7 @@ pub fn write_run(
         run_id: dir.run_id.clone(),
         pipeline: pipeline.name().to_string(),
         pipeline_sha256: pipeline.hash(),
-        seed: pipeline.file.seed,
+        seed: pipeline.seed,
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
         shard_index: result.shard.index,
         shard_count: result.shard.count,
@@ -928,7 +928,7 @@ pub fn clearance_outputs(
         Ok(clearance::write(&dir.root, pipeline, &rows)?)
     })?;
     let mut files = vec![clearance::PART_PATH.to_string()];
-    if pipeline.file.outputs.figures {
+    if pipeline.outputs.figures {
         files.extend(clock.time("clearance_figures", || {
             Ok(clearance_figures::write_figures(
                 &dir.root, pipeline, &rows,
@@ -950,7 +950,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         message: e.to_string(),
     })?;
     let run_id = dir_run_id(root, &pipeline)?;
-    pipeline.file.run_id = Some(run_id.clone());
+    pipeline.run_id = Some(run_id.clone());
     // The whole-run products are what a whole run (shard 0 of 1) writes too: same lock.
     create_marker(root)?;
     let mut notes = Vec::new();
@@ -994,7 +994,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         .map(|(ci, c)| c.drift.view(ci, &c.ensemble))
         .collect();
     files.extend(report::write_all(root, &pipeline, &summary, &drifts)?);
-    if pipeline.file.sweep.is_some() {
+    if pipeline.sweep.is_some() {
         let stats: Vec<&[_]> = cases.iter().map(|c| &c.statistics[..]).collect();
         let dir = OutputDir {
             root: root.to_path_buf(),

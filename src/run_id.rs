@@ -26,7 +26,7 @@ pub fn default_run_id(pipeline: &Pipeline) -> String {
     let suffix = format!(
         "-{}-s{}",
         &pipeline.hash()[..DEFAULT_HASH_DIGITS],
-        pipeline.file.seed
+        pipeline.seed
     );
     let keep = MAX_NAME_LEN.saturating_sub(suffix.len());
     // Names are ASCII (validated), so a byte index is a character boundary.
@@ -38,7 +38,6 @@ pub fn default_run_id(pipeline: &Pipeline) -> String {
 /// else [`default_run_id`].
 pub fn run_id(pipeline: &Pipeline) -> String {
     pipeline
-        .file
         .run_id
         .clone()
         .unwrap_or_else(|| default_run_id(pipeline))
@@ -79,7 +78,7 @@ pub fn recorded(root: &Path) -> Result<Option<String>, OutputError> {
 /// Reads only; [`write_record`] records the id once the directory is claimed.
 pub fn claim(root: &Path, pipeline: &Pipeline, force: bool) -> Result<Claim, OutputError> {
     let recorded = if root.is_dir() { recorded(root)? } else { None };
-    let explicit = pipeline.file.run_id.clone();
+    let explicit = pipeline.run_id.clone();
     Ok(match (recorded, explicit) {
         (Some(r), Some(e)) if r != e => {
             if !force {

@@ -91,10 +91,10 @@ pub fn write_all(
     cases: &[CaseDrifts],
 ) -> Result<Vec<String>, SinkError> {
     let mut files = Vec::new();
-    if pipeline.file.outputs.report {
+    if pipeline.outputs.report {
         files.extend(write_report(root, pipeline, summary, cases)?);
     }
-    if pipeline.file.outputs.figures {
+    if pipeline.outputs.figures {
         files.extend(write_figures(root, pipeline, summary, cases)?);
     }
     Ok(files)
@@ -340,7 +340,7 @@ fn agreement_line(a: &Option<Agreement>) -> String {
 /// How the run's model and body differ from D0 (model.md §5.2): the names of the differing keys.
 fn d0_differences(pipeline: &Pipeline) -> Vec<String> {
     let mut diffs = Vec::new();
-    let ours = serde_json::to_value(&pipeline.file.model).ok();
+    let ours = serde_json::to_value(&pipeline.model).ok();
     let d0 = serde_json::to_value(ModelSwitches::default()).ok();
     if let (Some(serde_json::Value::Object(a)), Some(serde_json::Value::Object(b))) = (ours, d0) {
         for (k, v) in &a {
@@ -594,27 +594,7 @@ fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -
     // Findings.
     let found = check_findings(summary, cases);
     let _ = writeln!(s, "## The paper's qualitative findings (model.md §5.3)\n");
-    let _ = writeln!(
-        s,
-        "Each finding is checked by code against this run's numbers; \"not checked\" means the run lacks the cases or depths it needs. Cases are identified by their parameters (Case 1 = V 300 m/s, n 2, σ 0.2), and items 3, 4 and 8 compare every pair of cases that differ in one parameter only. Thresholds: item 4 \"≈\" = within ×/÷ {}; item 6 q0.05/q0.95 ≥ {}; item 7 |r| ≤ {:.0e} m.\n",
-        findings::MEDIAN_SIMILARITY_FACTOR,
-        findings::WEAK_SLOPE_DEPENDENCE_RATIO,
-        findings::ZERO_SLOPE_DRIFT_TOLERANCE_M
-    );
-    let _ = writeln!(
-        s,
-        "| # | finding | verdict | deciding numbers |\n|---|---|---|---|"
-    );
-    for f in &found {
-        let _ = writeln!(
-            s,
-            "| {} | {} | **{}** | {} |",
-            f.number,
-            f.statement,
-            f.verdict.label(),
-            f.evidence.replace('|', "\\|")
-        );
-    }
+    s.push_str(&findings::findings_markdown(&found));
     s.push('\n');
 
     // Plain statement.
@@ -632,7 +612,7 @@ fn render_report(pipeline: &Pipeline, summary: &Summary, cases: &[CaseDrifts]) -
         render_case_stats(&mut s, c, summary.clearance_radius_m);
     }
 
-    if pipeline.file.outputs.figures {
+    if pipeline.outputs.figures {
         let _ = writeln!(s, "## Figures\n");
         for (file, caption) in figures::figure_list(pipeline, summary, cases) {
             let svg = file.trim_end_matches(".png");

@@ -38,7 +38,7 @@ use super::mcap_writer::{ChunkCompression, McapWriteOptions, McapWriter};
 use super::proto;
 use super::SinkError;
 use crate::config::{McapCompression, Pipeline, Sampling};
-use crate::model::dynamics::{orientation, Dynamics, State};
+use crate::model::dynamics::{orientation, Diagnostics, Dynamics, State};
 use crate::output::shard_label;
 use crate::pipeline::{CaseResult, MemberResult, RunResult, Shard};
 use crate::slicing::DepthCrossing;
@@ -108,7 +108,7 @@ pub fn write_run(
     pipeline: &Pipeline,
     result: &RunResult,
 ) -> Result<Vec<McapFileStats>, SinkError> {
-    let dynamics = Dynamics::new(&pipeline.body, &pipeline.file.model);
+    let dynamics = Dynamics::new(&pipeline.body, &pipeline.model);
     let write_one = |ci: usize| -> Result<(String, u64, AtomicFile), SinkError> {
         let case = &result.cases[ci];
         let rel = case_file(&case.case.name, result.shard);
@@ -181,6 +181,8 @@ pub fn write_run(
 /// Everything one case's file is made of.
 pub struct CaseInput<'a> {
     pub pipeline: &'a Pipeline,
+    /// The model, for the run info's inertias (the per-sample diagnostics come recorded with
+    /// the trajectories).
     pub dynamics: &'a Dynamics,
     pub shard: Shard,
     pub case_index: usize,
@@ -246,6 +248,8 @@ struct Track<'a> {
     member: &'a MemberResult,
     /// The finite prefix of the recorded trajectory (a failed member may end in a non-finite state).
     samples: &'a [(f64, State)],
+    /// The diagnostics recorded with each of `samples`.
+    diagnostics: &'a [Diagnostics],
     items: Vec<Item>,
     next: usize,
     wake_every: usize,
@@ -255,21 +259,13 @@ struct Track<'a> {
     state: proto::BodyState,
 }
 
-fn finite_prefix(samples: &[(f64, State)]) -> &[(f64, State)] {
-    let n = samples
-        .iter()
-        .position(|(t, y)| !t.is_finite() || y.iter().any(|v| !v.is_finite()))
-        .unwrap_or(samples.len());
-    &samples[..n]
-}
-
 impl<'a> Track<'a> {
     fn new(member: &'a MemberResult) -> Track<'a> {
-        let samples = member
+        let (samples, diagnostics) = member
             .trajectory
             .as_deref()
-            .map(|t| finite_prefix(t))
-            .unwrap_or(&[]);
+            .map(|t| t.finite())
+            .unwrap_or((&[], &[]));
         let n = samples.len();
         let mut items = Vec::with_capacity(n + member.crossings.len() + 1);
         // Crossings in time order, each after the samples at or before it (its frame's transform
@@ -320,6 +316,7 @@ impl<'a> Track<'a> {
         Track {
             member,
             samples,
+            diagnostics,
             items,
             next: 0,
             wake_every: n.div_ceil(WAKE_UPDATES).max(1),
@@ -540,11 +537,10 @@ fn scene_update(geo: &SceneGeometry, track: &Track, i: usize, ns: u64) -> fg::Sc
     }
 }
 
-/// Fill the member's body-state template for sample `(t, y)`; diagnostics computed once here.
-/// Derived quantities are narrowed to f32 on purpose (see body_state.proto).
-fn fill_state(s: &mut proto::BodyState, dynamics: &Dynamics, t: f64, y: &State, ns: u64) {
+/// Fill the member's body-state template for sample `(t, y)` with the diagnostics `d` recorded
+/// there. Derived quantities are narrowed to f32 on purpose (see body_state.proto).
+fn fill_state(s: &mut proto::BodyState, d: &Diagnostics, t: f64, y: &State, ns: u64) {
     let q = orientation(y);
-    let d = dynamics.diagnostics(y);
     let (roll, pitch, yaw) = q.euler_angles();
     s.timestamp = Some(pb_time(ns));
     s.t_s = t;
@@ -656,7 +652,7 @@ fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
         pipeline_name: pl.name().to_string(),
         pipeline_sha256: pl.hash(),
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
-        seed: pl.file.seed,
+        seed: pl.seed,
         shard_index: input.shard.index,
         shard_count: input.shard.count,
         depths_m: pl.depths_m().to_vec(),
@@ -671,10 +667,10 @@ fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
             axial_inertia_kgm2: j1,
             transverse_inertia_kgm2: j2,
         }),
-        decimation: pl.file.outputs.mcap.decimation,
-        integrator_json: json_string(&pl.file.integrator),
-        model_json: json_string(&pl.file.model),
-        stopping_json: json_string(&pl.file.stopping),
+        decimation: pl.outputs.mcap.decimation,
+        integrator_json: json_string(&pl.integrator),
+        model_json: json_string(&pl.model),
+        stopping_json: json_string(&pl.stopping),
         members: tracks
             .iter()
             .map(|t| {
@@ -707,21 +703,21 @@ fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
 
 fn metadata_records(input: &CaseInput, tracks: &[Track]) -> Vec<Metadata> {
     let pl = input.pipeline;
-    let mcap_cfg = &pl.file.outputs.mcap;
+    let mcap_cfg = &pl.outputs.mcap;
     let mut run = BTreeMap::new();
     run.insert("run_id".into(), crate::run_id::run_id(pl));
     run.insert("pipeline".into(), pl.name().to_string());
-    run.insert("description".into(), pl.file.description.clone());
+    run.insert("description".into(), pl.description.clone());
     run.insert("pipeline_sha256".into(), pl.hash());
     run.insert("crate".into(), env!("CARGO_PKG_NAME").to_string());
     run.insert(
         "crate_version".into(),
         env!("CARGO_PKG_VERSION").to_string(),
     );
-    run.insert("seed".into(), pl.file.seed.to_string());
+    run.insert("seed".into(), pl.seed.to_string());
     run.insert("shard_index".into(), input.shard.index.to_string());
     run.insert("shard_count".into(), input.shard.count.to_string());
-    run.insert("depths_m".into(), json_string(&pl.file.depths_m));
+    run.insert("depths_m".into(), json_string(&pl.depths_m));
     run.insert("epoch_unix_ns".into(), SIM_EPOCH_UNIX_NS.to_string());
     run.insert(
         "time_mapping".into(),
@@ -782,15 +778,15 @@ fn metadata_records(input: &CaseInput, tracks: &[Track]) -> Vec<Metadata> {
         },
         Metadata {
             name: "model".into(),
-            metadata: json_fields(&pl.file.model),
+            metadata: json_fields(&pl.model),
         },
         Metadata {
             name: "integrator".into(),
-            metadata: json_fields(&pl.file.integrator),
+            metadata: json_fields(&pl.integrator),
         },
         Metadata {
             name: "stopping".into(),
-            metadata: json_fields(&pl.file.stopping),
+            metadata: json_fields(&pl.stopping),
         },
         Metadata {
             name: "outputs.mcap".into(),
@@ -817,7 +813,7 @@ pub fn writer_library() -> String {
 /// (summary written), and the number of messages.
 pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, u64), SinkError> {
     let pl = input.pipeline;
-    let cfg = &pl.file.outputs.mcap;
+    let cfg = &pl.outputs.mcap;
     // zstd at `outputs.mcap.zstd_level` (see docs/mcap.md for the choice of the default); lz4
     // at its fast default level.
     let compression = match cfg.compression {
@@ -879,7 +875,7 @@ pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, 
     out.put(ch.run, SIM_EPOCH_UNIX_NS, &info)?;
 
     let geo = SceneGeometry::of_pipeline(pl);
-    let water = pl.file.model.water_velocity_mps;
+    let water = pl.model.water_velocity_mps;
     let depths = pl.depths_m();
     let log_name = format!("wavestrike/{case_name}");
 
@@ -911,7 +907,7 @@ pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, 
                 });
                 track.tf.rotation = fg_quat(&q);
                 out.put(ch.tf, ns, &track.tf)?;
-                fill_state(&mut track.state, input.dynamics, t, &y, ns);
+                fill_state(&mut track.state, &track.diagnostics[i], t, &y, ns);
                 out.put(ch.body_state, ns, &track.state)?;
                 if track.is_scene_sample(i) {
                     let scene = scene_update(&geo, track, i, ns);
@@ -1081,7 +1077,7 @@ mod tests {
     #[test]
     fn writer_errors_are_sink_errors_at_every_stage() {
         let (p, r) = smoke();
-        let dynamics = Dynamics::new(&p.body, &p.file.model);
+        let dynamics = Dynamics::new(&p.body, &p.model);
         let input = first_case(&p, &r, &dynamics);
         let path = Path::new("mcap/quadrature.test.mcap");
         let full = write_case(Cursor::new(Vec::new()), path, &input)
@@ -1109,8 +1105,8 @@ mod tests {
     #[test]
     fn the_outputs_mcap_metadata_records_the_zstd_level_and_chunks_use_it() {
         let (mut p, r) = smoke();
-        p.file.outputs.mcap.zstd_level = 3;
-        let dynamics = Dynamics::new(&p.body, &p.file.model);
+        p.outputs.mcap.zstd_level = 3;
+        let dynamics = Dynamics::new(&p.body, &p.model);
         let input = first_case(&p, &r, &dynamics);
         let path = Path::new("mcap/quadrature.test.mcap");
         let (bytes, messages) = write_case(Vec::new(), path, &input).unwrap();

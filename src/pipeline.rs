@@ -387,16 +387,17 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
         (entry_state(&dynamics, pipeline, *ci, m), record)
     }));
     let mut uses = shared.uses();
-    let mut outcomes: Vec<Option<(IntegrationOutcome<STATE_LEN>, Option<Arc<Trajectory>>)>> = shared
-        .jobs
-        .par_iter()
-        .zip(uses.par_iter())
-        .map(|(&(y0, record), &n)| {
-            let (outcome, trajectory) = integrate_entry(&dynamics, pipeline, y0, record);
-            progress.inc(n as u64);
-            Some((outcome, trajectory.map(Arc::new)))
-        })
-        .collect();
+    let mut outcomes: Vec<Option<(IntegrationOutcome<STATE_LEN>, Option<Arc<Trajectory>>)>> =
+        shared
+            .jobs
+            .par_iter()
+            .zip(uses.par_iter())
+            .map(|(&(y0, record), &n)| {
+                let (outcome, trajectory) = integrate_entry(&dynamics, pipeline, y0, record);
+                progress.inc(n as u64);
+                Some((outcome, trajectory.map(Arc::new)))
+            })
+            .collect();
     // Each member takes its integration's outcome: a copy (sharing the recorded trajectory) while
     // others still need it, the outcome itself for the last.
     let results: Vec<MemberResult> = work

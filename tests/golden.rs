@@ -77,7 +77,12 @@ fn reference_runs_are_byte_identical_to_the_committed_checksums() {
             &[],
         );
         for file in files_under(&out) {
-            let rel = file.strip_prefix(&out).unwrap().to_str().unwrap().to_string();
+            let rel = file
+                .strip_prefix(&out)
+                .unwrap()
+                .to_str()
+                .unwrap()
+                .to_string();
             if excluded(&rel) {
                 continue;
             }
@@ -131,5 +136,8 @@ fn version_normalisation_replaces_every_occurrence_and_nothing_else() {
         .map(|b| format!("{b:02x}"))
         .collect();
     assert_eq!(normalised_sha256(b"a1.2b1.2", b"1.2"), expected);
-    assert_ne!(normalised_sha256(b"a1.3b", b"1.2"), normalised_sha256(b"a1.2b", b"1.2"));
+    assert_ne!(
+        normalised_sha256(b"a1.3b", b"1.2"),
+        normalised_sha256(b"a1.2b", b"1.2")
+    );
 }

@@ -391,12 +391,18 @@ mod tests {
         // First step, error 1e-6 (mean square 1e-12), with the previous error starting at the
         // floor 1e-4: 0.9 · (1e-4)^0.04 · (1e-6)^−0.17 = 0.9 · 10^(−0.16 + 1.02) = 0.9 · 10^0.86.
         let first = c.accepted(1e-12, MAX_GROWTH);
-        assert!((first - 0.9 * 7.244_359_600_749_901).abs() < 1e-12, "{first}");
+        assert!(
+            (first - 0.9 * 7.244_359_600_749_901).abs() < 1e-12,
+            "{first}"
+        );
         // Second step, error 1e-2 (mean square 1e-4). The previous error, 1e-6, is below the
         // floor, so it counts as 1e-4: 0.9 · 10^(−0.16 + 0.34) = 0.9 · 10^0.18. (Without the
         // floor: 0.9 · 10^(−0.24 + 0.34) = 0.9 · 10^0.1 = 1.1331.)
         let second = c.accepted(1e-4, MAX_GROWTH);
-        assert!((second - 0.9 * 1.513_561_248_436_208_2).abs() < 1e-12, "{second}");
+        assert!(
+            (second - 0.9 * 1.513_561_248_436_208_2).abs() < 1e-12,
+            "{second}"
+        );
     }
 
     #[test]

@@ -2,8 +2,8 @@
 //! Hermite spline between steps as its dense output.
 
 use super::dense::Hermite;
-use super::{combine, is_finite, OdeSystem, Step, StepStats, Stepper, StopReason};
 use super::IntegratorSettings;
+use super::{combine, is_finite, OdeSystem, Step, StepStats, Stepper, StopReason};
 
 /// One classical RK4 step from (y, f = rhs(y)).
 #[inline]

@@ -31,8 +31,8 @@ fn assert_acceleration_is_net_force_over_mass(dynamics: &Dynamics) {
         let got = Vector3::new(dy[VEL], dy[VEL + 1], dy[VEL + 2]);
         // The right-hand side adds the law's late factors last: the same sum in another
         // order, so equal to round-off of the largest force.
-        let scale = (d.weight_buoyancy_n.norm() + d.drag_n.norm() + d.lift_n.norm())
-            / dynamics.mass_kg();
+        let scale =
+            (d.weight_buoyancy_n.norm() + d.drag_n.norm() + d.lift_n.norm()) / dynamics.mass_kg();
         assert!(
             (got - expect).norm() <= 1e-14 * scale,
             "α = {}: {got:?} vs {expect:?}",

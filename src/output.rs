@@ -797,23 +797,7 @@ pub fn write_run(
     let mut table = String::new();
     let mut whole_summary = None;
     if result.shard.is_whole_run() {
-        let inputs: Vec<CaseInput> = result
-            .cases
-            .iter()
-            .enumerate()
-            .map(|(ci, c)| CaseInput {
-                case_index: ci,
-                members: c.members.len() as u32,
-                failed_members: c
-                    .members
-                    .iter()
-                    .filter(|m| m.stop_reason.is_quarantined())
-                    .count() as u32,
-                covered_probability: c.ensemble.covered_probability,
-                statistics: &c.statistics,
-            })
-            .collect();
-        let summary = Summary::build(pipeline, &inputs);
+        let summary = Summary::of_run(pipeline, &result);
         clock.time("summary", || Ok(summary.write(&dir.path(SUMMARY_FILE))?))?;
         files.push(SUMMARY_FILE.to_string());
         table = summary.table();

@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 
 use crate::config::Pipeline;
 use crate::pipeline::RunResult;
-use crate::sinks::summary::{CaseInput, CaseSummary, DepthSummary, Summary};
+use crate::sinks::summary::{CaseSummary, DepthSummary, Summary};
 
 use super::paper::{matching_case, same_parameter, PAPER_CLEARANCE_M};
 use super::{fmt_m, fmt_num, CaseDrifts, DriftTable};
@@ -98,23 +98,7 @@ pub fn check_findings(summary: &Summary, cases: &[CaseDrifts]) -> Vec<Finding> {
 /// Check items 1-8 against a whole run held in memory (the calibration's confirmation run): the
 /// same summary and drift tables a run's `report.md` is judged from.
 pub fn check_run_findings(pipeline: &Pipeline, run: &RunResult) -> Vec<Finding> {
-    let inputs: Vec<CaseInput> = run
-        .cases
-        .iter()
-        .enumerate()
-        .map(|(ci, c)| CaseInput {
-            case_index: ci,
-            members: c.members.len() as u32,
-            failed_members: c
-                .members
-                .iter()
-                .filter(|m| m.stop_reason.is_quarantined())
-                .count() as u32,
-            covered_probability: c.ensemble.covered_probability,
-            statistics: &c.statistics,
-        })
-        .collect();
-    let summary = Summary::build(pipeline, &inputs);
+    let summary = Summary::of_run(pipeline, run);
     let depths = pipeline.depths_m().len();
     let tables: Vec<DriftTable> = run
         .cases

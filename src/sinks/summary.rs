@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::atomic::write_atomic;
 use super::SinkError;
 use crate::config::{Pipeline, Sampling};
+use crate::pipeline::RunResult;
 use crate::stats::DriftStatistics;
 
 /// One depth of one case.
@@ -89,6 +90,28 @@ pub struct CaseInput<'a> {
 }
 
 impl Summary {
+    /// The summary of a whole run held in memory: what a run writes and what the calibration's
+    /// confirmation run is judged from, built one way.
+    pub fn of_run(pipeline: &Pipeline, run: &RunResult) -> Summary {
+        let inputs: Vec<CaseInput> = run
+            .cases
+            .iter()
+            .enumerate()
+            .map(|(ci, c)| CaseInput {
+                case_index: ci,
+                members: c.members.len() as u32,
+                failed_members: c
+                    .members
+                    .iter()
+                    .filter(|m| m.stop_reason.is_quarantined())
+                    .count() as u32,
+                covered_probability: c.ensemble.covered_probability,
+                statistics: &c.statistics,
+            })
+            .collect();
+        Summary::build(pipeline, &inputs)
+    }
+
     pub fn build(pipeline: &Pipeline, cases: &[CaseInput]) -> Summary {
         let depths = pipeline.depths_m();
         Summary {

@@ -17,7 +17,8 @@ use nalgebra::{UnitQuaternion, Vector3};
 use wavestrike::calibrate::{Freed, Problem};
 use wavestrike::config::Pipeline;
 use wavestrike::integrate::{integrate, TrajectoryRecorder};
-use wavestrike::model::dynamics::{make_state, Dynamics};
+use wavestrike::model::dynamics::Dynamics;
+use wavestrike::model::state::make_state;
 use wavestrike::pipeline::{self, RunOptions};
 
 /// The hydrodynamic pitching moment (N m, positive increasing α) at attack angle α and speed U,

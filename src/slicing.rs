@@ -7,7 +7,7 @@
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::model::dynamics::{orientation, velocity, POS, STATE_LEN};
+use crate::model::state::{orientation, velocity, POS, STATE_LEN};
 
 /// The state of one member where it crosses one requested depth.
 pub type DepthCrossing = crate::integrate::DepthCrossing<STATE_LEN>;

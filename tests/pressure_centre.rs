@@ -6,7 +6,8 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use std::f64::consts::PI;
 use wavestrike::body::BodySpec;
-use wavestrike::model::dynamics::{make_state, Dynamics, State};
+use wavestrike::model::dynamics::Dynamics;
+use wavestrike::model::state::{make_state, State};
 use wavestrike::model::{LiftDirectionPastBroadside, ModelSwitches, PressureCentreForces};
 
 fn mk84() -> BodySpec {

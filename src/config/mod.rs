@@ -19,6 +19,7 @@ mod keypath;
 mod resolve;
 pub mod schema;
 pub mod sweep;
+pub mod sweep_schema;
 mod validate;
 
 use std::path::Path;

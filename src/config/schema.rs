@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::calibration::CalibrationConfig;
-use super::sweep::SweepConfig;
+use super::sweep_schema::SweepConfig;
 use crate::integrate::{IntegratorSettings, StopSettings};
 use crate::model::ModelSwitches;
 use crate::sea_state::WindSlopeRelation;

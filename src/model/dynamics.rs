@@ -1,119 +1,25 @@
 //! The 6-DOF right-hand side (model.md §2.1-2.6): gravity, buoyancy, drag, lift, hydrodynamic and
 //! buoyancy torques, rigid-body kinematics and Euler's equations in the body frame M.
 //!
-//! The state is a flat array so that the integrators stay allocation-free:
-//! `[x, y, z, u_x, u_y, u_z, q_w, q_x, q_y, q_z, ω_1, ω_2, ω_3]` — position of the centre of mass
-//! and velocity in the earth frame E (z up, z = 0 the mean surface), the unit quaternion that
-//! rotates body-frame vectors into E, and the angular velocity in body components (axis 1 = e,
-//! tail → nose).
+//! The state layout is [`super::state`]'s (re-exported here for the callers that name it
+//! through this module).
 
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, Vector3};
 
 use super::coefficients::{
     paper_coefficient_terms, CoefficientModel, CoefficientParams, CoefficientTerms, Coefficients,
 };
 use super::entry::EntryBody;
 use super::kernels::atan2_upper;
+pub use super::state::{
+    angular_velocity, make_state, normalise_quaternion, orientation, position, rotation_matrix,
+    velocity, State, OMEGA, POS, QUAT, STATE_LEN, VEL,
+};
 use super::{
     AttackAngleConvention, BodyLength, LiftDirectionPastBroadside, ModelSwitches, OmegaMode,
     PressureCentreForces, ReferenceArea,
 };
 use crate::body::BodySpec;
-
-/// Number of state components.
-pub const STATE_LEN: usize = 13;
-/// The flat state vector (see the module docs for the layout).
-pub type State = [f64; STATE_LEN];
-
-pub const POS: usize = 0;
-pub const VEL: usize = 3;
-pub const QUAT: usize = 6;
-pub const OMEGA: usize = 10;
-
-#[inline]
-pub fn position(y: &State) -> Vector3<f64> {
-    Vector3::new(y[POS], y[POS + 1], y[POS + 2])
-}
-#[inline]
-pub fn velocity(y: &State) -> Vector3<f64> {
-    Vector3::new(y[VEL], y[VEL + 1], y[VEL + 2])
-}
-#[inline]
-pub fn angular_velocity(y: &State) -> Vector3<f64> {
-    Vector3::new(y[OMEGA], y[OMEGA + 1], y[OMEGA + 2])
-}
-/// The orientation, normalised (the stored quaternion drifts from unit length at O(tolerance)).
-#[inline]
-pub fn orientation(y: &State) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_quaternion(Quaternion::new(
-        y[QUAT],
-        y[QUAT + 1],
-        y[QUAT + 2],
-        y[QUAT + 3],
-    ))
-}
-
-/// Rotation matrix (body → earth) of the normalised quaternion of a state; its first column is e.
-#[inline(always)]
-pub fn rotation_matrix(y: &State) -> Matrix3<f64> {
-    let (w, x, yq, z) = (y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
-    let n2 = w * w + x * x + yq * yq + z * z;
-    let s = 2.0 / n2;
-    let (xx, yy, zz) = (x * x * s, yq * yq * s, z * z * s);
-    let (xy, xz, yz) = (x * yq * s, x * z * s, yq * z * s);
-    let (wx, wy, wz) = (w * x * s, w * yq * s, w * z * s);
-    Matrix3::new(
-        1.0 - yy - zz,
-        xy - wz,
-        xz + wy,
-        xy + wz,
-        1.0 - xx - zz,
-        yz - wx,
-        xz - wy,
-        yz + wx,
-        1.0 - xx - yy,
-    )
-}
-
-/// Assemble a state from its parts.
-pub fn make_state(
-    pos: Vector3<f64>,
-    vel: Vector3<f64>,
-    q: UnitQuaternion<f64>,
-    omega_body: Vector3<f64>,
-) -> State {
-    [
-        pos.x,
-        pos.y,
-        pos.z,
-        vel.x,
-        vel.y,
-        vel.z,
-        q.w,
-        q.i,
-        q.j,
-        q.k,
-        omega_body.x,
-        omega_body.y,
-        omega_body.z,
-    ]
-}
-
-/// Rescale the quaternion part to unit length.
-#[inline]
-pub fn normalise_quaternion(y: &mut State) {
-    let n = (y[QUAT] * y[QUAT]
-        + y[QUAT + 1] * y[QUAT + 1]
-        + y[QUAT + 2] * y[QUAT + 2]
-        + y[QUAT + 3] * y[QUAT + 3])
-        .sqrt();
-    if n > 0.0 && n.is_finite() {
-        let inv = 1.0 / n;
-        for v in &mut y[QUAT..QUAT + 4] {
-            *v *= inv;
-        }
-    }
-}
 
 /// Everything the right-hand side computes at one state, for outputs and checks.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::fixtures;
+use nalgebra::UnitQuaternion;
 
 /// States over every attack angle, either side of broadside, spinning or not.
 fn states() -> Vec<State> {

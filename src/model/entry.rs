@@ -8,7 +8,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::dynamics::{make_state, State};
+use super::state::{make_state, State};
 
 /// A18: how the surface slope enters the initial state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -191,7 +191,7 @@ fn pitch_axis_body(q: &UnitQuaternion<f64>, vel: &Vector3<f64>) -> Vector3<f64> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::dynamics::{angular_velocity, orientation, velocity};
+    use crate::model::state::{angular_velocity, orientation, velocity};
 
     /// The full-scale Mk-84 of data/bodies/mk84.toml, written out.
     const MK84: EntryBody = EntryBody {
@@ -268,7 +268,7 @@ mod tests {
         let mu: f64 = 0.3;
         let y = s.initial_state(&MK84, 300.0, mu, 0.0);
         let q = orientation(&y);
-        let w_e = q * crate::model::dynamics::angular_velocity(&y);
+        let w_e = q * crate::model::state::angular_velocity(&y);
         assert!((w_e.norm() - 2.0 * mu.sin()).abs() < 1e-12);
         // de/dt = ω × e must increase the angle between e and the (downward) velocity.
         let e = q * Vector3::x();

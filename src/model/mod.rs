@@ -8,13 +8,15 @@ pub mod dynamics;
 pub mod entry;
 pub mod kernels;
 mod ode;
+pub mod state;
 pub mod trajectory;
 
 use serde::{Deserialize, Serialize};
 
 pub use coefficients::{CoefficientModel, Coefficients};
-pub use dynamics::{Diagnostics, Dynamics, State, STATE_LEN};
+pub use dynamics::{Diagnostics, Dynamics};
 pub use entry::{EntryBody, EntryModel, EntrySettings};
+pub use state::{State, STATE_LEN};
 pub use trajectory::Trajectory;
 
 /// A1: what the attack angle α of eqs 8-12 measures.

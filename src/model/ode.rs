@@ -2,7 +2,8 @@
 //! state, with the centre of mass's z as the elevation of the depth events, broadside as the
 //! kink, and the quaternion's renormalisation as the projection.
 
-use super::dynamics::{normalise_quaternion, Dynamics, State, POS, STATE_LEN};
+use super::dynamics::Dynamics;
+use super::state::{normalise_quaternion, State, POS, STATE_LEN};
 use crate::integrate::OdeSystem;
 
 impl OdeSystem<STATE_LEN> for Dynamics {

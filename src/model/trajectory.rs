@@ -1,7 +1,8 @@
 //! A recorded trajectory: the integrator's samples with the model's diagnostics at each, made
 //! once by the stage that integrates, so that the sinks only format them.
 
-use super::dynamics::{Diagnostics, Dynamics, State};
+use super::dynamics::{Diagnostics, Dynamics};
+use super::state::State;
 
 /// (t, state) samples (s, state units) and the diagnostics (forces, coefficients, …) at each
 /// sample of their finite prefix.

@@ -24,7 +24,8 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
 use crate::config::Pipeline;
-use crate::output::{self, Manifest, MANIFEST_FILE, MARKER_DIR, PIPELINE_FILE, SUMMARY_FILE};
+use crate::layout::{LOCK_EXTENSION, MANIFEST_FILE, MARKER_DIR, PIPELINE_FILE, SUMMARY_FILE};
+use crate::output::{self, Manifest};
 use crate::sinks::atomic::AtomicFile;
 use crate::sinks::parquet::{schema, ColumnSpec, Kind};
 use crate::sinks::summary::Summary;
@@ -379,7 +380,9 @@ fn is_locked(dir: &Path) -> bool {
         return false;
     };
     entries.filter_map(|e| e.ok()).any(|e| {
-        e.file_name().to_string_lossy().ends_with(".lock")
+        e.file_name()
+            .to_string_lossy()
+            .ends_with(&format!(".{LOCK_EXTENSION}"))
             && fs::File::open(e.path())
                 .is_ok_and(|f| matches!(f.try_lock_shared(), Err(fs::TryLockError::WouldBlock)))
     })

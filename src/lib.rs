@@ -14,6 +14,7 @@ pub mod config;
 pub mod fixtures;
 pub mod integrate;
 pub mod integrity;
+pub mod layout;
 pub mod model;
 pub mod output;
 pub mod pipeline;

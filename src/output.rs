@@ -1,19 +1,8 @@
 //! The output directory of a run: its layout, the refusal to mix pipelines, resume, the manifest,
 //! and the order in which the sinks run.
 //!
-//! ```text
-//! OUT/
-//!   .wavestrike/                   marks the directory as wavestrike's (created first); lock files
-//!   pipeline.toml                  the pipeline text (identifies the run; shards must agree)
-//!   manifest.json                  merged view of manifests/ (hash, seed, version, shards, timings, failures)
-//!   manifests/shard-K-of-N.json    one per completed shard, with the size and SHA-256 of each of its
-//!                                  files: a rerun skips the shard only if every file still matches
-//!   manifests/stats.json           the same for the whole-run products `wavestrike stats` wrote
-//!   summary.json, report.md, figures/   whole-run products (single process, or `wavestrike stats`)
-//!   drift/shard=K-of-N/part-0.parquet, members/shard=K-of-N/…, stats/shard=all/…
-//!   mcap/<case>.shard-K-of-N.mcap
-//!   clearance/shard=all/part-0.parquet, figures/clearance-*.{png,svg}   sweeps only (whole run)
-//! ```
+//! The names of the directory's files and its tree are in [`crate::layout`].
+//!
 //! Every file is written under a temporary name and renamed when complete, so a killed run leaves
 //! no incomplete file under a final name, and a shard's files are named by the shard alone so
 //! concurrent shards on shared storage never write the same file. A run writes only into an empty
@@ -28,44 +17,16 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Pipeline;
 use crate::integrity::{self, FileChecksum};
-use crate::pipeline::{RunResult, Shard};
+use crate::layout::{
+    self, shard_label, Shard, MANIFEST_DIR, MANIFEST_FILE, MANIFEST_LOCK, MARKER_DIR,
+    OWNED_ENTRIES, PIPELINE_FILE, SUMMARY_FILE, WHOLE_RUN_ENTRIES,
+};
+use crate::pipeline::RunResult;
 use crate::report::{self, CaseDrifts, DriftTable};
 use crate::sinks::atomic::write_atomic;
 use crate::sinks::parquet;
 use crate::sinks::summary::{CaseInput, Summary};
 use crate::sinks::SinkError;
-
-/// Name of the copy of the pipeline text in an output directory.
-pub const PIPELINE_FILE: &str = "pipeline.toml";
-pub const MANIFEST_FILE: &str = "manifest.json";
-pub const MANIFEST_DIR: &str = "manifests";
-pub const SUMMARY_FILE: &str = "summary.json";
-/// The record of the whole-run products `wavestrike stats` wrote, in [`MANIFEST_DIR`].
-pub const STATS_MANIFEST_FILE: &str = "stats.json";
-/// Created first in every output directory: it marks the directory as wavestrike's (a run writes
-/// only into an empty directory or one holding it) and holds the lock files.
-pub const MARKER_DIR: &str = ".wavestrike";
-/// Lock of the merged `manifest.json` (held only while it is rewritten).
-const MANIFEST_LOCK: &str = "manifest";
-/// Top-level entries of whole-run products (a whole run and `wavestrike stats` write them).
-pub const WHOLE_RUN_ENTRIES: &[&str] =
-    &[SUMMARY_FILE, "report.md", "figures", "stats", "clearance"];
-/// Top-level entries of the files each shard writes under its own label.
-pub const SHARD_ENTRIES: &[&str] = &["drift", "members", "mcap"];
-/// Everything `--force` may remove (nothing else in the directory is touched).
-pub const OWNED_ENTRIES: &[&str] = &[
-    PIPELINE_FILE,
-    MANIFEST_FILE,
-    MANIFEST_DIR,
-    SUMMARY_FILE,
-    "report.md",
-    "figures",
-    "drift",
-    "members",
-    "stats",
-    "mcap",
-    "clearance",
-];
 
 /// Errors preparing or writing the output directory.
 #[derive(Debug, thiserror::Error)]
@@ -101,9 +62,15 @@ pub enum OutputError {
     BadShard(String),
 }
 
-/// `shard=K-of-N` label used in file and directory names.
-pub fn shard_label(shard: Shard) -> String {
-    format!("{:05}-of-{:05}", shard.index, shard.count)
+impl From<crate::run_id::RunIdError> for OutputError {
+    fn from(e: crate::run_id::RunIdError) -> OutputError {
+        use crate::run_id::RunIdError as E;
+        match e {
+            E::Conflict(message) => OutputError::Conflict(message),
+            E::Read { path, message } => OutputError::Read { path, message },
+            E::Write { path, source } => OutputError::Sink(SinkError::Io { path, source }),
+        }
+    }
 }
 
 /// A prepared output directory.
@@ -168,7 +135,7 @@ impl OutputDir {
         create_marker(root)?;
         let mut notes = Vec::new();
         let what = format!("shard {}", shard_text(shard));
-        let lock = lock_for_writing(root, &shard_lock_name(shard), &what, &mut notes)?;
+        let lock = lock_for_writing(root, &layout::shard_lock_name(shard), &what, &mut notes)?;
         crate::run_id::write_record(root, &claim.id, replace)?;
         // Another pipeline's (or run's) results go only when this directory is wavestrike's; in
         // a foreign directory passed with --force nothing but the files this run writes is
@@ -295,14 +262,9 @@ fn lock_for_writing(
     }
 }
 
-/// The lock of a shard's files: `shard-K-of-N` (`.lock` added).
-fn shard_lock_name(shard: Shard) -> String {
-    format!("shard-{}", shard_label(shard))
-}
-
 /// Open (creating it empty) the lock file `OUT/.wavestrike/<name>.lock`.
 fn open_lock_file(root: &Path, name: &str) -> Result<(File, PathBuf), OutputError> {
-    let path = root.join(MARKER_DIR).join(format!("{name}.lock"));
+    let path = root.join(layout::lock_rel(name));
     let file = fs::OpenOptions::new()
         .create(true)
         .truncate(false)
@@ -333,16 +295,10 @@ pub fn recorded_shard_counts(
 ) -> Result<std::collections::BTreeMap<u32, String>, OutputError> {
     let mut counts = std::collections::BTreeMap::new();
     let places: [(&str, fn(&str) -> Option<&str>); 4] = [
-        (MANIFEST_DIR, |n| {
-            n.strip_prefix("shard-")?.strip_suffix(".json")
-        }),
-        (parquet::DRIFT_DATASET, |n| n.strip_prefix("shard=")),
-        (parquet::MEMBERS_DATASET, |n| n.strip_prefix("shard=")),
-        (crate::sinks::mcap::DIR, |n| {
-            n.strip_suffix(".mcap")?
-                .rsplit_once(".shard-")
-                .map(|(_, l)| l)
-        }),
+        (MANIFEST_DIR, layout::label_of_shard_manifest),
+        (layout::DRIFT_DATASET, layout::partition_of_dir),
+        (layout::MEMBERS_DATASET, layout::partition_of_dir),
+        (layout::MCAP_DIR, layout::label_of_mcap_file),
     ];
     for (dir, label_of) in places {
         let path = root.join(dir);
@@ -358,7 +314,7 @@ pub fn recorded_shard_counts(
             if name.starts_with('.') {
                 continue;
             }
-            if let Some(shard) = label_of(&name).and_then(parquet::parse_shard_label) {
+            if let Some(shard) = label_of(&name).and_then(layout::parse_shard_label) {
                 counts
                     .entry(shard.count)
                     .or_insert_with(|| format!("{dir}/{name}"));
@@ -438,7 +394,7 @@ pub fn join_run_shape(
 
 /// Where a shard's manifest lives.
 pub fn shard_manifest_path(root: &Path, shard: Shard) -> PathBuf {
-    root.join(shard_manifest_rel(shard))
+    root.join(layout::shard_manifest_rel(shard))
 }
 
 /// A quarantined member: it stopped before the deepest depth (numerical failure, time limit, speed stall).
@@ -545,11 +501,6 @@ pub(crate) fn read_sealed<T: serde::de::DeserializeOwned>(
     serde_json::from_str(&text).map_err(|e| format!("{rel} is not a manifest ({e})"))
 }
 
-/// `manifests/shard-K-of-N.json`, relative to the output directory.
-pub fn shard_manifest_rel(shard: Shard) -> String {
-    format!("{MANIFEST_DIR}/shard-{}.json", shard_label(shard))
-}
-
 /// Whether `rel` (a path relative to the output directory) is a whole-run product.
 pub fn is_whole_run_product(rel: &str) -> bool {
     let top = rel.split('/').next().unwrap_or(rel);
@@ -565,7 +516,7 @@ pub fn check_shard(
     shard: Shard,
     shard_files_only: bool,
 ) -> Result<ShardManifest, Vec<String>> {
-    let rel = shard_manifest_rel(shard);
+    let rel = layout::shard_manifest_rel(shard);
     let m: ShardManifest = read_sealed(root, &rel).map_err(|e| vec![e])?;
     let mut problems = Vec::new();
     if m.pipeline_sha256 != pipeline_sha256 {
@@ -625,7 +576,7 @@ pub fn shard_manifest_paths(root: &Path) -> Result<Vec<PathBuf>, OutputError> {
         .filter(|p| {
             p.file_name()
                 .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("shard-") && n.ends_with(".json"))
+                .is_some_and(|n| layout::label_of_shard_manifest(n).is_some())
         })
         .collect();
     paths.sort();
@@ -635,14 +586,14 @@ pub fn shard_manifest_paths(root: &Path) -> Result<Vec<PathBuf>, OutputError> {
 /// The shard a `manifests/shard-K-of-N.json` path names, if it names one.
 pub fn shard_of_manifest(path: &Path) -> Option<Shard> {
     let name = path.file_name()?.to_str()?;
-    parquet::parse_shard_label(name.strip_prefix("shard-")?.strip_suffix(".json")?)
+    layout::parse_shard_label(layout::label_of_shard_manifest(name)?)
 }
 
 /// Read every shard manifest of `root` and write the merged `manifest.json` (under its lock).
 pub fn write_merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputError> {
     with_manifest_lock(root, || {
         let manifest = merged_manifest(root, pipeline)?;
-        let text = sealed_json(&manifest, "manifest.json")?;
+        let text = sealed_json(&manifest, MANIFEST_FILE)?;
         write_atomic(&root.join(MANIFEST_FILE), text.as_bytes())?;
         Ok(manifest)
     })
@@ -911,7 +862,10 @@ pub fn clearance_outputs(
     clock.time("clearance", || {
         Ok(clearance::write(&dir.root, pipeline, &rows)?)
     })?;
-    let mut files = vec![clearance::PART_PATH.to_string()];
+    let mut files = vec![layout::part_rel(
+        layout::CLEARANCE_DATASET,
+        layout::STATS_PARTITION,
+    )];
     if pipeline.outputs.figures {
         files.extend(clock.time("clearance_figures", || {
             Ok(clearance_figures::write_figures(
@@ -940,7 +894,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
     let mut notes = Vec::new();
     let lock = Arc::new(lock_for_writing(
         root,
-        &shard_lock_name(Shard::default()),
+        &layout::shard_lock_name(Shard::default()),
         "the whole-run products (summary, statistics, report, figures)",
         &mut notes,
     )?);
@@ -948,10 +902,9 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
     let table = parquet::read_drift(root)?;
     if table.files.is_empty() {
         return Err(OutputError::Incomplete(format!(
-            "{} holds no drift samples ({}/shard=*/{}): run the pipeline with [outputs] parquet = true first",
+            "{} holds no drift samples ({}): run the pipeline with [outputs] parquet = true first",
             root.display(),
-            parquet::DRIFT_DATASET,
-            parquet::PART_FILE
+            layout::part_rel(layout::DRIFT_DATASET, "*")
         )));
     }
     let cases = drift_from_disk(&pipeline, &table)?;
@@ -1005,10 +958,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         manifest_sha256: String::new(),
     };
     let text = sealed_json(&record, "stats manifest")?;
-    write_atomic(
-        &root.join(MANIFEST_DIR).join(STATS_MANIFEST_FILE),
-        text.as_bytes(),
-    )?;
+    write_atomic(&root.join(layout::stats_manifest_rel()), text.as_bytes())?;
     let merged = write_merged_manifest(root, &pipeline)?;
     drop(lock);
     let footer = format!(
@@ -1018,7 +968,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         pipeline.name(),
         merged.shards_completed.len(),
         merged.shard_count,
-        parquet::STATS_DATASET,
+        layout::STATS_DATASET,
         root.display()
     );
     Ok(RunReport {
@@ -1039,7 +989,7 @@ fn verified_drift_inputs(
     let hash = pipeline.hash();
     // Every shard with a drift file or a manifest, by (count, index), with its drift file.
     let mut shards: std::collections::BTreeMap<(u32, u32), Option<String>> = Default::default();
-    for f in parquet::partition_files(root, parquet::DRIFT_DATASET)? {
+    for f in parquet::partition_files(root, layout::DRIFT_DATASET)? {
         // A partition that names no shard is refused with a reason when the samples are read.
         let Some(shard) = f.shard else { continue };
         let rel = f.path.strip_prefix(root).unwrap_or(&f.path);
@@ -1062,7 +1012,7 @@ fn verified_drift_inputs(
                     None => problems.push(format!(
                         "shard {}: {rel} is not recorded in {}",
                         shard_text(shard),
-                        shard_manifest_rel(shard)
+                        layout::shard_manifest_rel(shard)
                     )),
                 },
             },
@@ -1101,7 +1051,7 @@ fn drift_from_disk(
     use crate::integrate::StopReason;
     use crate::pipeline::{case_ensemble, case_statistics};
 
-    let bad = |msg: String| OutputError::Incomplete(format!("drift/: {msg}"));
+    let bad = |msg: String| OutputError::Incomplete(format!("{}/: {msg}", layout::DRIFT_DATASET));
     let shards = table.shards();
     if shards.len() != table.files.len() {
         let odd: Vec<&str> = table

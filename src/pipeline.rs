@@ -13,35 +13,12 @@ use serde::Serialize;
 
 use crate::config::{Case, Pipeline, Sampling};
 use crate::integrate::{integrate, IntegrationOutcome, StopReason, TrajectoryRecorder};
+pub use crate::layout::Shard;
 use crate::model::dynamics::{Dynamics, State, STATE_LEN};
 pub use crate::model::Trajectory;
 use crate::slicing::DepthCrossing;
 use crate::slope::{self, AzimuthMode, SlopeMember, SlopePdf};
 use crate::stats::{self, DriftStatistics};
-
-/// Which share of the members this process runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub struct Shard {
-    pub index: u32,
-    pub count: u32,
-}
-
-impl Default for Shard {
-    fn default() -> Self {
-        Shard { index: 0, count: 1 }
-    }
-}
-
-impl Shard {
-    /// Deterministic assignment: the g-th (case, member) pair of the run, counted over all cases
-    /// in order, belongs to shard g mod count.
-    pub fn owns(&self, global_ordinal: u64) -> bool {
-        global_ordinal % self.count as u64 == self.index as u64
-    }
-    pub fn is_whole_run(&self) -> bool {
-        self.count == 1
-    }
-}
 
 /// Options of a run that are not part of the pipeline (they never change results).
 #[derive(Debug, Clone, Default)]

@@ -11,11 +11,29 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::config::{name_problem, name_rule, Pipeline, MAX_NAME_LEN};
-use crate::output::{OutputError, MARKER_DIR};
-use crate::sinks::SinkError;
+use crate::layout;
 
-/// The file, in the marker directory, that holds the run id of an output directory.
-pub const RECORD_FILE: &str = "run-id";
+/// Errors reading or recording the run id of an output directory.
+#[derive(Debug, thiserror::Error)]
+pub enum RunIdError {
+    /// The directory holds, or was claimed meanwhile for, another run.
+    #[error("{0}")]
+    Conflict(String),
+    #[error("{path}: {message}")]
+    Read { path: PathBuf, message: String },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+fn write_error(path: &Path, source: std::io::Error) -> RunIdError {
+    RunIdError::Write {
+        path: path.to_path_buf(),
+        source,
+    }
+}
 /// Hex digits of the pipeline's SHA-256 in a derived id: enough to tell configurations apart at
 /// a glance, short enough to read.
 pub const DEFAULT_HASH_DIGITS: usize = 12;
@@ -56,16 +74,16 @@ pub fn parse_run_id(s: &str) -> Result<String, String> {
 
 /// `OUT/.wavestrike/run-id`.
 pub fn record_path(root: &Path) -> PathBuf {
-    root.join(MARKER_DIR).join(RECORD_FILE)
+    root.join(layout::run_id_rel())
 }
 
 /// The run id recorded in `root`, if any (None: no record, e.g. a directory still empty).
-pub fn recorded(root: &Path) -> Result<Option<String>, OutputError> {
+pub fn recorded(root: &Path) -> Result<Option<String>, RunIdError> {
     let path = record_path(root);
     match fs::read_to_string(&path) {
         Ok(text) => Ok(Some(text.trim_end().to_string())),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(OutputError::Read {
+        Err(e) => Err(RunIdError::Read {
             path,
             message: e.to_string(),
         }),
@@ -76,13 +94,13 @@ pub fn recorded(root: &Path) -> Result<Option<String>, OutputError> {
 /// joining or resuming the run adopts it), the pipeline's own otherwise. An explicit id that is
 /// not the recorded one is refused (bad input) unless `force`, which replaces the results.
 /// Reads only; [`write_record`] records the id once the directory is claimed.
-pub fn claim(root: &Path, pipeline: &Pipeline, force: bool) -> Result<Claim, OutputError> {
+pub fn claim(root: &Path, pipeline: &Pipeline, force: bool) -> Result<Claim, RunIdError> {
     let recorded = if root.is_dir() { recorded(root)? } else { None };
     let explicit = pipeline.run_id.clone();
     Ok(match (recorded, explicit) {
         (Some(r), Some(e)) if r != e => {
             if !force {
-                return Err(OutputError::Conflict(format!(
+                return Err(RunIdError::Conflict(format!(
                     "{} holds run `{r}` ({}); refusing to add files of run `{e}` (--run-id or run_id) to it, since the two runs' rows would mix: pass --run-id {r} to resume or join that run, choose another --out (or --root), or pass --force to replace it",
                     root.display(),
                     record_path(root).display()
@@ -119,13 +137,13 @@ pub struct Claim {
 
 /// Record `id` in `root` (its marker directory exists). The first writer wins without a race:
 /// the record is linked into place only if absent, and a record of another id is refused.
-pub fn write_record(root: &Path, id: &str, replace: bool) -> Result<(), OutputError> {
+pub fn write_record(root: &Path, id: &str, replace: bool) -> Result<(), RunIdError> {
     let path = record_path(root);
-    let tmp = crate::sinks::atomic::temporary_path(&path);
-    let mut f = fs::File::create(&tmp).map_err(|e| SinkError::io(&tmp, e))?;
+    let tmp = layout::temporary_path(&path);
+    let mut f = fs::File::create(&tmp).map_err(|e| write_error(&tmp, e))?;
     f.write_all(format!("{id}\n").as_bytes())
         .and_then(|()| f.sync_all())
-        .map_err(|e| SinkError::io(&tmp, e))?;
+        .map_err(|e| write_error(&tmp, e))?;
     drop(f);
     let linked = if replace {
         fs::rename(&tmp, &path)
@@ -137,7 +155,7 @@ pub fn write_record(root: &Path, id: &str, replace: bool) -> Result<(), OutputEr
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => match recorded(root)? {
             Some(r) if r == id => Ok(()),
-            other => Err(OutputError::Conflict(format!(
+            other => Err(RunIdError::Conflict(format!(
                 "{} was claimed by run `{}` while this process claimed it for run `{id}`; refusing to mix the two runs",
                 root.display(),
                 other.unwrap_or_default()
@@ -145,10 +163,10 @@ pub fn write_record(root: &Path, id: &str, replace: bool) -> Result<(), OutputEr
         },
         // A file system without hard links: publish by rename (last writer wins).
         Err(_) if !replace => {
-            fs::write(&path, format!("{id}\n")).map_err(|e| SinkError::io(&path, e))?;
+            fs::write(&path, format!("{id}\n")).map_err(|e| write_error(&path, e))?;
             Ok(())
         }
-        Err(e) => Err(SinkError::io(&path, e).into()),
+        Err(e) => Err(write_error(&path, e)),
     }
 }
 

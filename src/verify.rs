@@ -12,11 +12,10 @@ use std::path::Path;
 
 use crate::config::Pipeline;
 use crate::integrity::{self, FileChecksum};
-use crate::output::{
-    self, shard_label, OutputError, ShardManifest, StatsManifest, MANIFEST_DIR, PIPELINE_FILE,
-    SHARD_ENTRIES, STATS_MANIFEST_FILE, WHOLE_RUN_ENTRIES,
+use crate::layout::{
+    self, shard_label, Shard, DRIFT_DATASET, PIPELINE_FILE, SHARD_ENTRIES, WHOLE_RUN_ENTRIES,
 };
-use crate::pipeline::Shard;
+use crate::output::{self, OutputError, ShardManifest, StatsManifest};
 use crate::sinks::SinkError;
 
 /// One thing wrong, by the file it is about.
@@ -110,7 +109,7 @@ pub fn verify_dir(root: &Path) -> Result<VerifyReport, OutputError> {
             Ok(m) => {
                 complete.entry(shard.count).or_default().insert(shard.index);
                 for c in &m.file_checksums {
-                    if c.path.starts_with("drift/") {
+                    if c.path.starts_with(&format!("{DRIFT_DATASET}/")) {
                         drift_records.insert(c.path.clone(), c.clone());
                     }
                 }
@@ -133,14 +132,14 @@ pub fn verify_dir(root: &Path) -> Result<VerifyReport, OutputError> {
                 Some(shard),
                 format!(
                     "{} is missing: the shard has not run or did not finish",
-                    output::shard_manifest_rel(shard)
+                    layout::shard_manifest_rel(shard)
                 ),
             ));
         }
     }
 
     // The whole-run products `wavestrike stats` wrote.
-    let stats_rel = format!("{MANIFEST_DIR}/{STATS_MANIFEST_FILE}");
+    let stats_rel = layout::stats_manifest_rel();
     if root.join(&stats_rel).exists() {
         report.stats_recorded = true;
         match output::read_sealed::<StatsManifest>(root, &stats_rel) {
@@ -219,7 +218,7 @@ pub fn verify_dir(root: &Path) -> Result<VerifyReport, OutputError> {
 }
 
 fn read_shard_manifest(root: &Path, shard: Shard) -> Option<ShardManifest> {
-    output::read_sealed(root, &output::shard_manifest_rel(shard)).ok()
+    output::read_sealed(root, &layout::shard_manifest_rel(shard)).ok()
 }
 
 /// Regular files at or under `root/entry`, relative to `root` with `/` separators, skipping the
@@ -236,7 +235,7 @@ fn files_under(root: &Path, entry: &str) -> Result<Vec<String>, OutputError> {
             for e in fs::read_dir(&path).map_err(|e| SinkError::io(&path, e))? {
                 let e = e.map_err(|e| SinkError::io(&path, e))?;
                 let name = e.file_name().to_string_lossy().into_owned();
-                if !(name.starts_with('.') && name.ends_with(".tmp")) {
+                if !layout::is_temporary(&name) {
                     stack.push(format!("{rel}/{name}"));
                 }
             }

@@ -10,9 +10,10 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 use wavestrike::config::Pipeline;
+use wavestrike::layout::{self, temporary_path};
 use wavestrike::output::{self, OutputDir};
 use wavestrike::pipeline::{self, RunOptions, Shard};
-use wavestrike::sinks::atomic::{temporary_path, write_atomic, AtomicFile};
+use wavestrike::sinks::atomic::{write_atomic, AtomicFile};
 
 fn smoke_text() -> String {
     std::fs::read_to_string(common::root().join("pipelines/smoke.toml")).unwrap()
@@ -277,7 +278,7 @@ fn pipeline_file_removed_or_replaced_mid_run_stops_before_the_manifest() {
             out
         };
         let (p, dir, result) = second_shard(&out);
-        let pf = out.join(output::PIPELINE_FILE);
+        let pf = out.join(layout::PIPELINE_FILE);
         if replace {
             std::fs::write(&pf, "name = \"someone-else\"\n").unwrap();
         } else {
@@ -294,7 +295,7 @@ fn pipeline_file_removed_or_replaced_mid_run_stops_before_the_manifest() {
             "{err}"
         );
         assert!(!output::shard_manifest_path(&out, dir.shard).exists());
-        assert!(!out.join(output::MANIFEST_FILE).exists());
+        assert!(!out.join(layout::MANIFEST_FILE).exists());
         assert!(leftover_temporaries(&out).is_empty());
     }
 }

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use common::compare::dataset_rows;
 use common::{client_python, root, run_client, run_pipeline, wavestrike};
+use wavestrike::layout;
 use wavestrike::sinks::parquet::{self as pq, documented_type_name};
 
 fn smoke() -> PathBuf {
@@ -187,7 +188,7 @@ fn stats_command_reproduces_a_run_exactly() {
     let out = tmp.path().join("run");
     run_pipeline(&smoke(), &out, &[]);
     let summary = fs::read(out.join("summary.json")).unwrap();
-    let stats_file = pq::part_path(&out, pq::STATS_DATASET, pq::STATS_PARTITION);
+    let stats_file = layout::part_path(&out, layout::STATS_DATASET, layout::STATS_PARTITION);
     let stats_bytes = fs::read(&stats_file).unwrap();
 
     // All cores, then one thread (`--threads` bounds the rebuild; results do not depend on it).
@@ -237,16 +238,21 @@ fn three_shard_processes_then_stats_equal_a_single_run() {
     run_pipeline(&smoke(), &two_threads, &["--threads", "2"]);
 
     // Thread count never changes a byte.
-    for dataset in [pq::DRIFT_DATASET, pq::MEMBERS_DATASET] {
+    for dataset in [layout::DRIFT_DATASET, layout::MEMBERS_DATASET] {
         let label = "shard=00000-of-00001/part-0.parquet";
         let a = fs::read(single.join(dataset).join(label)).unwrap();
         let b = fs::read(two_threads.join(dataset).join(label)).unwrap();
         assert!(a == b, "{dataset}: 1 vs 2 threads differ");
     }
-    let stats_single = fs::read(pq::part_path(&single, pq::STATS_DATASET, "all")).unwrap();
+    let stats_single = fs::read(layout::part_path(&single, layout::STATS_DATASET, "all")).unwrap();
     assert_eq!(
         stats_single,
-        fs::read(pq::part_path(&two_threads, pq::STATS_DATASET, "all")).unwrap()
+        fs::read(layout::part_path(
+            &two_threads,
+            layout::STATS_DATASET,
+            "all"
+        ))
+        .unwrap()
     );
 
     // Shard 0 alone: stats names the shards still missing.
@@ -297,11 +303,11 @@ fn three_shard_processes_then_stats_equal_a_single_run() {
         "summary.json of 3 shards + stats differs from the single run"
     );
     assert_eq!(
-        fs::read(pq::part_path(&sharded, pq::STATS_DATASET, "all")).unwrap(),
+        fs::read(layout::part_path(&sharded, layout::STATS_DATASET, "all")).unwrap(),
         stats_single,
         "stats/ differs"
     );
-    for dataset in [pq::DRIFT_DATASET, pq::MEMBERS_DATASET] {
+    for dataset in [layout::DRIFT_DATASET, layout::MEMBERS_DATASET] {
         let files = pq::partition_files(&sharded, dataset).unwrap();
         assert_eq!(files.len(), 3, "{dataset}: {files:?}");
         let (names_a, rows_a) = dataset_rows(&single, dataset);

@@ -32,9 +32,9 @@ use findings::{check_findings, Finding, Verdict};
 use paper::Quantile;
 
 /// Name of the report in the output directory.
-pub const REPORT_FILE: &str = "report.md";
+pub const REPORT_FILE: &str = crate::layout::REPORT_FILE;
 /// Directory of the figures.
-pub const FIGURES_DIR: &str = "figures";
+pub const FIGURES_DIR: &str = crate::layout::FIGURES_DIR;
 
 /// A cell agrees with the paper when ours/paper lies within this factor.
 pub const AGREEMENT_FACTOR: f64 = 1.25;

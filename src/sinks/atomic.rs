@@ -13,21 +13,13 @@ use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::SinkError;
+use crate::layout::temporary_path;
 
 /// A file being written; call [`AtomicFile::commit`] to publish it.
 pub struct AtomicFile {
     final_path: PathBuf,
     tmp_path: PathBuf,
     writer: Option<BufWriter<File>>,
-}
-
-/// The temporary name used while `path` is written.
-pub fn temporary_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
 }
 
 impl AtomicFile {

@@ -35,12 +35,9 @@ use parquet::file::properties::WriterProperties;
 use super::atomic::AtomicFile;
 use super::SinkError;
 use crate::config::{Pipeline, Sampling};
+use crate::layout;
 use crate::stats::DriftStatistics;
 
-/// The dataset's directory under the output root.
-pub const DATASET: &str = "clearance";
-/// The one file of the dataset, relative to the output root.
-pub const PART_PATH: &str = "clearance/shard=all/part-0.parquet";
 const ZSTD_LEVEL: i32 = 3;
 
 /// Key-value metadata keys (shared names with the other Parquet datasets).
@@ -255,8 +252,8 @@ fn metadata(pipeline: &Pipeline) -> Result<Vec<KeyValue>, SinkError> {
         .map(|c| c.grid.iter().map(|(k, _)| k.as_str()).collect())
         .unwrap_or_default();
     Ok([
-        (META_DATASET, DATASET.to_string()),
-        (META_PARTITION, "all".to_string()),
+        (META_DATASET, layout::CLEARANCE_DATASET.to_string()),
+        (META_PARTITION, layout::STATS_PARTITION.to_string()),
         (META_RUN_ID, crate::run_id::run_id(pipeline)),
         (META_PIPELINE_NAME, pipeline.name().to_string()),
         (META_PIPELINE_TOML, pipeline.source_toml.clone()),
@@ -294,7 +291,7 @@ pub fn write(
     pipeline: &Pipeline,
     rows: &[ClearanceRow],
 ) -> Result<PathBuf, SinkError> {
-    let path = root.join(PART_PATH);
+    let path = layout::part_path(root, layout::CLEARANCE_DATASET, layout::STATS_PARTITION);
     let err = |e: parquet::errors::ParquetError| {
         SinkError::format("clearance", format!("{}: {e}", path.display()))
     };

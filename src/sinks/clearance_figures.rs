@@ -405,7 +405,13 @@ impl Figure<'_> {
 
     /// Write `figures/<stem>.png` and `.svg`; returns their paths relative to `root`.
     fn write(&self, root: &Path) -> Result<Vec<String>, SinkError> {
-        write_png_svg(root, "figures", &self.stem, self, PngEncoding::CrateDefault)
+        write_png_svg(
+            root,
+            crate::layout::FIGURES_DIR,
+            &self.stem,
+            self,
+            PngEncoding::CrateDefault,
+        )
     }
 }
 

@@ -39,14 +39,13 @@ use super::proto;
 use super::SinkError;
 use crate::config::{McapCompression, Pipeline, Sampling};
 use crate::model::dynamics::{orientation, Diagnostics, Dynamics, State};
-use crate::output::shard_label;
 use crate::pipeline::{CaseResult, MemberResult, RunResult, Shard};
 use crate::slicing::DepthCrossing;
 
 /// Sink name in the manifest timings (`sink:mcap`).
 pub const SINK_NAME: &str = "mcap";
 /// Directory of the MCAP files in an output directory.
-pub const DIR: &str = "mcap";
+pub const DIR: &str = crate::layout::MCAP_DIR;
 /// Simulated t = 0 is 2000-01-01T00:00:00Z (Unix seconds): a fixed, documented epoch so the
 /// files are reproducible and Foxglove shows plausible dates.
 pub const SIM_EPOCH_UNIX_S: u32 = 946_684_800;
@@ -68,7 +67,7 @@ pub fn member_frame(member: u32) -> String {
 
 /// Relative path of a case's file for a shard, e.g. `mcap/case1.shard-00000-of-00001.mcap`.
 pub fn case_file(case_name: &str, shard: Shard) -> String {
-    format!("{DIR}/{case_name}.shard-{}.mcap", shard_label(shard))
+    crate::layout::mcap_file_rel(case_name, shard)
 }
 
 /// MCAP log time (Unix ns) of simulated time `t_s` (negative or NaN clamps to the epoch).
@@ -843,7 +842,7 @@ pub fn write_case<W: Write>(w: W, path: &Path, input: &CaseInput) -> Result<(W, 
     out.writer.attach(&Attachment {
         log_time: SIM_EPOCH_UNIX_NS,
         create_time: SIM_EPOCH_UNIX_NS,
-        name: crate::output::PIPELINE_FILE.to_string(),
+        name: crate::layout::PIPELINE_FILE.to_string(),
         media_type: "application/toml".into(),
         data: std::borrow::Cow::Borrowed(pl.source_toml.as_bytes()),
     })?;

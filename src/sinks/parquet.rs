@@ -36,19 +36,14 @@ use super::summary::Summary;
 use super::SinkError;
 use crate::config::{Pipeline, Sampling};
 use crate::integrate::StopReason;
-use crate::output::shard_label;
-use crate::pipeline::{MemberResult, RunResult, Shard};
+use crate::layout::{
+    parse_shard_label, part_path, part_rel, partition_of_dir, shard_label, Shard, DRIFT_DATASET,
+    MEMBERS_DATASET, PART_FILE, STATS_DATASET, STATS_PARTITION,
+};
+use crate::pipeline::{MemberResult, RunResult};
 use crate::slicing::{CrossingSummary, DepthCrossing};
 use crate::slope::SlopeMember;
 
-pub const DRIFT_DATASET: &str = "drift";
-pub const MEMBERS_DATASET: &str = "members";
-pub const STATS_DATASET: &str = "stats";
-/// Hive partition key of every dataset.
-pub const PARTITION_KEY: &str = "shard";
-/// Partition value of the whole-run `stats/` dataset.
-pub const STATS_PARTITION: &str = "all";
-pub const PART_FILE: &str = "part-0.parquet";
 /// Rows per row group: large enough for efficient scans, small enough that a reader can skip
 /// and parallelise over groups of a big shard.
 pub const ROW_GROUP_ROWS: usize = 262_144;
@@ -613,17 +608,6 @@ fn to_json<T: serde::Serialize>(v: &T) -> Result<String, SinkError> {
     serde_json::to_string(v).map_err(|e| SinkError::format("parquet", e))
 }
 
-/// `root/dataset/shard=<partition>/part-0.parquet`.
-pub fn part_path(root: &Path, dataset: &str, partition: &str) -> PathBuf {
-    root.join(dataset)
-        .join(format!("{PARTITION_KEY}={partition}"))
-        .join(PART_FILE)
-}
-
-fn relative(dataset: &str, partition: &str) -> String {
-    format!("{dataset}/{PARTITION_KEY}={partition}/{PART_FILE}")
-}
-
 fn parquet_error(path: &Path, e: impl std::fmt::Display) -> SinkError {
     SinkError::format("parquet", format!("{}: {e}", path.display()))
 }
@@ -865,7 +849,7 @@ fn write_drift(root: &Path, pipeline: &Pipeline, result: &RunResult) -> Result<S
         w.write(cols)?;
     }
     w.commit()?;
-    Ok(relative(DRIFT_DATASET, &label))
+    Ok(part_rel(DRIFT_DATASET, &label))
 }
 
 fn finite(x: f64) -> Option<f64> {
@@ -933,7 +917,7 @@ fn write_members(
         w.write(cols)?;
     }
     w.commit()?;
-    Ok(relative(MEMBERS_DATASET, &label))
+    Ok(part_rel(MEMBERS_DATASET, &label))
 }
 
 /// Write this shard's `drift/` and `members/` files; returns their paths relative to `root`.
@@ -1032,7 +1016,7 @@ pub fn write_stats(
     }
     w.write(cols)?;
     w.commit()?;
-    Ok(relative(STATS_DATASET, STATS_PARTITION))
+    Ok(part_rel(STATS_DATASET, STATS_PARTITION))
 }
 
 /// The files of one dataset partition directory, with the shard parsed from `shard=K-of-N`.
@@ -1045,13 +1029,6 @@ pub struct PartitionFile {
     pub shard: Option<Shard>,
 }
 
-/// Parse a shard label `KKKKK-of-NNNNN`.
-pub fn parse_shard_label(label: &str) -> Option<Shard> {
-    let (i, n) = label.split_once("-of-")?;
-    let (index, count) = (i.parse().ok()?, n.parse().ok()?);
-    (count >= 1 && index < count).then_some(Shard { index, count })
-}
-
 /// Every `root/dataset/shard=*/part-0.parquet`, sorted by partition value.
 pub fn partition_files(root: &Path, dataset: &str) -> Result<Vec<PartitionFile>, SinkError> {
     let dir = root.join(dataset);
@@ -1062,7 +1039,7 @@ pub fn partition_files(root: &Path, dataset: &str) -> Result<Vec<PartitionFile>,
     for entry in fs::read_dir(&dir).map_err(|e| SinkError::io(&dir, e))? {
         let entry = entry.map_err(|e| SinkError::io(&dir, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
-        let Some(value) = name.strip_prefix(&format!("{PARTITION_KEY}=")) else {
+        let Some(value) = partition_of_dir(&name) else {
             continue;
         };
         let path = entry.path().join(PART_FILE);
@@ -1228,17 +1205,9 @@ mod tests {
             assert_eq!(names.len(), n, "duplicate column names");
             assert!(cols.iter().all(|c| !c.doc.is_empty()));
             assert!(
-                !names.contains(&PARTITION_KEY),
+                !names.contains(&crate::layout::PARTITION_KEY),
                 "partition key stored as a column"
             );
         }
-    }
-
-    #[test]
-    fn shard_labels_round_trip() {
-        let s = Shard { index: 2, count: 3 };
-        assert_eq!(parse_shard_label(&shard_label(s)), Some(s));
-        assert_eq!(parse_shard_label("all"), None);
-        assert_eq!(parse_shard_label("00003-of-00003"), None);
     }
 }

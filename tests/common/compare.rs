@@ -10,6 +10,7 @@ use arrow_array::types::{Float64Type, Int32Type, Int64Type};
 use arrow_array::{Array, RecordBatch};
 use arrow_schema::DataType;
 use prost::Message as _;
+use wavestrike::layout;
 use wavestrike::sinks::parquet as pq;
 use wavestrike::sinks::proto::RunInfo;
 
@@ -90,7 +91,7 @@ pub fn assert_same_products_and_rows(want: &Path, got: &Path, what: &str) {
         let b = std::fs::read(got.join(file)).unwrap_or_else(|e| panic!("{what}: {file}: {e}"));
         assert!(a == b, "{what}: {file} differs from the single-process run");
     }
-    for dir in [pq::STATS_DATASET, "figures"] {
+    for dir in [layout::STATS_DATASET, "figures"] {
         let a = files_under(&want.join(dir));
         let b = files_under(&got.join(dir));
         assert!(!a.is_empty(), "{dir}/ of the reference run is empty");
@@ -103,7 +104,7 @@ pub fn assert_same_products_and_rows(want: &Path, got: &Path, what: &str) {
             assert!(&b[name] == bytes, "{what}: {dir}/{name} differs");
         }
     }
-    for dataset in [pq::DRIFT_DATASET, pq::MEMBERS_DATASET] {
+    for dataset in [layout::DRIFT_DATASET, layout::MEMBERS_DATASET] {
         let (names_a, rows_a) = dataset_rows(want, dataset);
         let (names_b, rows_b) = dataset_rows(got, dataset);
         assert_eq!(names_a, names_b, "{what}: {dataset} columns");

@@ -28,8 +28,8 @@ use crate::layout::{LOCK_EXTENSION, MANIFEST_FILE, MARKER_DIR, PIPELINE_FILE, SU
 use crate::output::{self, Manifest};
 use crate::sinks::atomic::AtomicFile;
 use crate::sinks::parquet::{schema, ColumnSpec, Kind};
-use crate::sinks::summary::Summary;
 use crate::sinks::SinkError;
+use crate::summary::Summary;
 
 /// The catalog's file name in ROOT.
 pub const CATALOG_FILE: &str = "catalog.parquet";

@@ -25,5 +25,6 @@ pub mod sinks;
 pub mod slicing;
 pub mod slope;
 pub mod stats;
+pub mod summary;
 pub mod trajectory_cli;
 pub mod verify;

@@ -25,8 +25,9 @@ use crate::pipeline::RunResult;
 use crate::report::{self, CaseDrifts, DriftTable};
 use crate::sinks::atomic::write_atomic;
 use crate::sinks::parquet;
-use crate::sinks::summary::{CaseInput, Summary};
 use crate::sinks::SinkError;
+use crate::stats::DriftStatistics;
+use crate::summary::{CaseSummaryInput, Summary};
 
 /// Errors preparing or writing the output directory.
 #[derive(Debug, thiserror::Error)]
@@ -746,53 +747,34 @@ pub fn write_run(
     let failed = failed_members(pipeline, &result);
 
     let mut table = String::new();
-    let mut whole_summary = None;
     if result.shard.is_whole_run() {
         let summary = Summary::of_run(pipeline, &result);
-        clock.time("summary", || Ok(summary.write(&dir.path(SUMMARY_FILE))?))?;
-        files.push(SUMMARY_FILE.to_string());
         table = summary.table();
-        let outputs = &pipeline.outputs;
-        if outputs.report || outputs.figures {
-            let depths = pipeline.depths_m().len();
-            let tables: Vec<DriftTable> = result
-                .cases
-                .iter()
-                .map(|c| DriftTable::from_case(c, depths))
-                .collect();
-            let drifts: Vec<CaseDrifts> = tables
-                .iter()
-                .zip(&result.cases)
-                .enumerate()
-                .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
-                .collect();
-            if outputs.report {
-                files.extend(clock.time("report", || {
-                    Ok(report::write_report(
-                        &dir.root, pipeline, &summary, &drifts,
-                    )?)
-                })?);
-            }
-            if outputs.figures {
-                files.extend(clock.time("figures", || {
-                    Ok(report::write_figures(
-                        &dir.root, pipeline, &summary, &drifts,
-                    )?)
-                })?);
-            }
-        }
-        if pipeline.sweep.is_some() {
-            let stats: Vec<&[_]> = result.cases.iter().map(|c| &c.statistics[..]).collect();
-            files.extend(clearance_outputs(dir, pipeline, &stats, &mut clock)?);
-        }
-        whole_summary = Some(summary);
+        let depths = pipeline.depths_m().len();
+        let tables: Vec<DriftTable> = result
+            .cases
+            .iter()
+            .map(|c| DriftTable::from_case(c, depths))
+            .collect();
+        let drifts: Vec<CaseDrifts> = tables
+            .iter()
+            .zip(&result.cases)
+            .enumerate()
+            .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
+            .collect();
+        let statistics: Vec<&[_]> = result.cases.iter().map(|c| &c.statistics[..]).collect();
+        files.extend(write_whole_run_products(
+            &dir.root,
+            pipeline,
+            &summary,
+            &drifts,
+            &statistics,
+            &mut clock,
+        )?);
     }
     if pipeline.outputs.parquet {
         clock.time("parquet", || {
             files.extend(parquet::write_shard(&dir.root, pipeline, &result)?);
-            if let Some(summary) = &whole_summary {
-                files.push(parquet::write_stats(&dir.root, pipeline, summary)?);
-            }
             Ok(())
         })?;
     }
@@ -850,27 +832,64 @@ pub fn write_run(
     })
 }
 
-/// The `clearance` dataset and, when figures are on, its figures (sweeps, whole run).
-pub fn clearance_outputs(
-    dir: &OutputDir,
+/// The whole-run products of a summary and its cases' drifts, wired one way for a run and for
+/// `wavestrike stats`: `summary.json`, `report.md` and `figures/` (as `[outputs]` asks), the
+/// clearance dataset and figures (sweeps), and `stats/` (Parquet on). Returns the files written.
+fn write_whole_run_products(
+    root: &Path,
     pipeline: &Pipeline,
-    statistics: &[&[crate::stats::DriftStatistics]],
+    summary: &Summary,
+    drifts: &[CaseDrifts],
+    statistics: &[&[DriftStatistics]],
+    clock: &mut SinkClock,
+) -> Result<Vec<String>, OutputError> {
+    let mut files = Vec::new();
+    clock.time("summary", || {
+        let text = summary
+            .to_json()
+            .map_err(|e| SinkError::format(SUMMARY_FILE, e))?;
+        write_atomic(&root.join(SUMMARY_FILE), text.as_bytes())?;
+        Ok(())
+    })?;
+    files.push(SUMMARY_FILE.to_string());
+    if pipeline.outputs.report {
+        files.extend(clock.time("report", || {
+            Ok(report::write_report(root, pipeline, summary, drifts)?)
+        })?);
+    }
+    if pipeline.outputs.figures {
+        files.extend(clock.time("figures", || {
+            Ok(report::write_figures(root, pipeline, summary, drifts)?)
+        })?);
+    }
+    if pipeline.sweep.is_some() {
+        files.extend(clearance_outputs(root, pipeline, statistics, clock)?);
+    }
+    if pipeline.outputs.parquet {
+        files.push(clock.time("stats", || {
+            Ok(parquet::write_stats(root, pipeline, summary)?)
+        })?);
+    }
+    Ok(files)
+}
+
+/// The `clearance` dataset and, when figures are on, its figures (sweeps, whole run).
+fn clearance_outputs(
+    root: &Path,
+    pipeline: &Pipeline,
+    statistics: &[&[DriftStatistics]],
     clock: &mut SinkClock,
 ) -> Result<Vec<String>, OutputError> {
     use crate::sinks::{clearance, clearance_figures};
     let rows = clearance::build_rows(pipeline, statistics);
-    clock.time("clearance", || {
-        Ok(clearance::write(&dir.root, pipeline, &rows)?)
-    })?;
+    clock.time("clearance", || Ok(clearance::write(root, pipeline, &rows)?))?;
     let mut files = vec![layout::part_rel(
         layout::CLEARANCE_DATASET,
         layout::STATS_PARTITION,
     )];
     if pipeline.outputs.figures {
         files.extend(clock.time("clearance_figures", || {
-            Ok(clearance_figures::write_figures(
-                &dir.root, pipeline, &rows,
-            )?)
+            Ok(clearance_figures::write_figures(root, pipeline, &rows)?)
         })?);
     }
     Ok(files)
@@ -892,12 +911,12 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
     // The whole-run products are what a whole run (shard 0 of 1) writes too: same lock.
     create_marker(root)?;
     let mut notes = Vec::new();
-    let lock = Arc::new(lock_for_writing(
+    let lock = lock_for_writing(
         root,
         &layout::shard_lock_name(Shard::default()),
         "the whole-run products (summary, statistics, report, figures)",
         &mut notes,
-    )?);
+    )?;
     let inputs = verified_drift_inputs(root, &pipeline, &run_id)?;
     let table = parquet::read_drift(root)?;
     if table.files.is_empty() {
@@ -908,10 +927,10 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         )));
     }
     let cases = drift_from_disk(&pipeline, &table)?;
-    let case_inputs: Vec<CaseInput> = cases
+    let summary_inputs: Vec<CaseSummaryInput> = cases
         .iter()
         .enumerate()
-        .map(|(ci, c)| CaseInput {
+        .map(|(ci, c)| CaseSummaryInput {
             case_index: ci,
             members: c.members,
             failed_members: c.failed_members,
@@ -919,34 +938,25 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
             statistics: &c.statistics,
         })
         .collect();
-    let summary = Summary::build(&pipeline, &case_inputs);
-    summary.write(&root.join(SUMMARY_FILE))?;
-    let mut files = vec![
-        SUMMARY_FILE.to_string(),
-        parquet::write_stats(root, &pipeline, &summary)?,
-    ];
+    let summary = Summary::of_cases(&pipeline, &summary_inputs);
     let drifts: Vec<CaseDrifts> = cases
         .iter()
         .enumerate()
         .map(|(ci, c)| c.drift.view(ci, &c.ensemble))
         .collect();
-    files.extend(report::write_all(root, &pipeline, &summary, &drifts)?);
-    if pipeline.sweep.is_some() {
-        let stats: Vec<&[_]> = cases.iter().map(|c| &c.statistics[..]).collect();
-        let dir = OutputDir {
-            root: root.to_path_buf(),
-            shard: Shard::default(),
-            run_id: run_id.clone(),
-            already_complete: false,
-            notes: Vec::new(),
-            _lock: Some(lock.clone()),
-        };
-        let mut timings = Vec::new();
-        let mut clock = SinkClock {
+    let statistics: Vec<&[_]> = cases.iter().map(|c| &c.statistics[..]).collect();
+    // `stats` reports no timings: its clock's are dropped.
+    let mut timings = Vec::new();
+    let files = write_whole_run_products(
+        root,
+        &pipeline,
+        &summary,
+        &drifts,
+        &statistics,
+        &mut SinkClock {
             timings: &mut timings,
-        };
-        files.extend(clearance_outputs(&dir, &pipeline, &stats, &mut clock)?);
-    }
+        },
+    )?;
     let record = StatsManifest {
         run_id: run_id.clone(),
         pipeline: pipeline.name().to_string(),
@@ -1040,13 +1050,13 @@ struct CaseFromDisk {
     members: u32,
     failed_members: u32,
     covered_probability: Option<f64>,
-    statistics: Vec<crate::stats::DriftStatistics>,
+    statistics: Vec<DriftStatistics>,
 }
 
 /// Put every member's drift back at its (case, member, depth) and compute the statistics.
 fn drift_from_disk(
     pipeline: &Pipeline,
-    table: &parquet::DriftTable,
+    table: &parquet::DriftDataset,
 ) -> Result<Vec<CaseFromDisk>, OutputError> {
     use crate::integrate::StopReason;
     use crate::pipeline::{case_ensemble, case_statistics};

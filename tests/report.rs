@@ -11,7 +11,7 @@ use std::path::Path;
 use wavestrike::config::Pipeline;
 use wavestrike::pipeline::{case_ensemble, case_statistics, CaseEnsemble};
 use wavestrike::report::{self, CaseDrifts};
-use wavestrike::sinks::summary::{CaseInput, Summary};
+use wavestrike::summary::{CaseSummaryInput, Summary};
 
 /// `[depth][member]` drifts.
 type DriftRows = Vec<Vec<Option<f64>>>;
@@ -223,10 +223,10 @@ fn paper_pipeline_cases_and_depths_match_the_paper_cells_on_constructed_input() 
         .enumerate()
         .map(|(ci, t)| case_statistics(&pipeline, ci, &ensembles[ci], &t.0))
         .collect();
-    let inputs: Vec<CaseInput> = stats
+    let inputs: Vec<CaseSummaryInput> = stats
         .iter()
         .enumerate()
-        .map(|(ci, st)| CaseInput {
+        .map(|(ci, st)| CaseSummaryInput {
             case_index: ci,
             members: ensembles[ci].members.len() as u32,
             failed_members: 0,
@@ -234,7 +234,7 @@ fn paper_pipeline_cases_and_depths_match_the_paper_cells_on_constructed_input() 
             statistics: st,
         })
         .collect();
-    let mut summary = Summary::build(&pipeline, &inputs);
+    let mut summary = Summary::of_cases(&pipeline, &inputs);
     // Ours = 1.1 × the paper in every cell the paper tabulates.
     let paper = wavestrike::report::paper::paper_cells();
     for (ci, c) in summary.cases.iter_mut().enumerate().take(4) {

@@ -16,10 +16,10 @@ use rayon::prelude::*;
 
 use crate::config::Pipeline;
 use crate::sinks::figure_io::{write_png_svg, Drawing, PngEncoding};
-use crate::sinks::summary::{CaseSummary, Summary};
 use crate::sinks::SinkError;
 use crate::slope::SlopePdf;
 use crate::stats;
+use crate::summary::{CaseSummary, Summary};
 
 use super::paper::{self, Quantile};
 use super::{fmt_num, CaseDrifts, FIGURES_DIR};

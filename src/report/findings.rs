@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 
 use crate::config::Pipeline;
 use crate::pipeline::RunResult;
-use crate::sinks::summary::{CaseSummary, DepthSummary, Summary};
+use crate::summary::{CaseSummary, DepthSummary, Summary};
 
 use super::paper::{matching_case, same_parameter, PAPER_CLEARANCE_M};
 use super::{fmt_m, fmt_num, CaseDrifts, DriftTable};

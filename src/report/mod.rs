@@ -25,8 +25,8 @@ use crate::config::Pipeline;
 use crate::model::ModelSwitches;
 use crate::pipeline::{CaseEnsemble, CaseResult};
 use crate::sinks::atomic::write_atomic;
-use crate::sinks::summary::{CaseSummary, Summary};
 use crate::sinks::SinkError;
+use crate::summary::{CaseSummary, Summary};
 
 use findings::{check_findings, Finding, Verdict};
 use paper::Quantile;

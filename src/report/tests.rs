@@ -5,8 +5,8 @@ use super::findings::{check_findings, Finding, Verdict};
 use super::paper::{paper_cells, Quantile};
 use super::*;
 use crate::pipeline::CaseEnsemble;
-use crate::sinks::summary::{CaseSummary, DepthSummary, Summary};
 use crate::slope::SlopeMember;
+use crate::summary::{CaseSummary, DepthSummary, Summary};
 
 /// (depth, q05, q50, q95, skewness)
 type Row = (f64, f64, f64, f64, f64);

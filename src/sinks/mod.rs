@@ -9,7 +9,6 @@ pub mod mcap;
 pub mod mcap_writer;
 pub mod parquet;
 pub mod proto;
-pub mod summary;
 
 use std::path::{Path, PathBuf};
 

@@ -32,7 +32,6 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
 use super::atomic::AtomicFile;
-use super::summary::Summary;
 use super::SinkError;
 use crate::config::{Pipeline, Sampling};
 use crate::integrate::StopReason;
@@ -43,6 +42,7 @@ use crate::layout::{
 use crate::pipeline::{MemberResult, RunResult};
 use crate::slicing::{CrossingSummary, DepthCrossing};
 use crate::slope::SlopeMember;
+use crate::summary::Summary;
 
 /// Rows per row group: large enough for efficient scans, small enough that a reader can skip
 /// and parallelise over groups of a big shard.
@@ -944,8 +944,8 @@ pub fn write_stats(
     let names: Vec<&str> = summary.cases.iter().map(|c| c.name.as_str()).collect();
     let rows: Vec<(
         usize,
-        &super::summary::CaseSummary,
-        &super::summary::DepthSummary,
+        &crate::summary::CaseSummary,
+        &crate::summary::DepthSummary,
     )> = summary
         .cases
         .iter()
@@ -1082,14 +1082,14 @@ pub struct DriftSample {
 
 /// The `drift/` dataset of an output directory: every shard file found, and its rows.
 #[derive(Debug, Clone)]
-pub struct DriftTable {
+pub struct DriftDataset {
     pub files: Vec<PartitionFile>,
     pub schema: Option<SchemaRef>,
     /// Batches of every file, in file (partition) order.
     pub batches: Vec<RecordBatch>,
 }
 
-impl DriftTable {
+impl DriftDataset {
     pub fn num_rows(&self) -> usize {
         self.batches.iter().map(|b| b.num_rows()).sum()
     }
@@ -1175,7 +1175,7 @@ fn strings(b: &RecordBatch, name: &str) -> Result<Vec<String>, SinkError> {
 }
 
 /// Read the whole `drift/` dataset of `root` (every `drift/shard=*/part-0.parquet`).
-pub fn read_drift(root: &Path) -> Result<DriftTable, SinkError> {
+pub fn read_drift(root: &Path) -> Result<DriftDataset, SinkError> {
     let files = partition_files(root, DRIFT_DATASET)?;
     let mut schema = None;
     let mut batches = Vec::new();
@@ -1184,7 +1184,7 @@ pub fn read_drift(root: &Path) -> Result<DriftTable, SinkError> {
         schema.get_or_insert(s);
         batches.extend(b);
     }
-    Ok(DriftTable {
+    Ok(DriftDataset {
         files,
         schema,
         batches,

@@ -4,14 +4,11 @@
 //! thread counts), so it is identical for any thread or shard count.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::atomic::write_atomic;
-use super::SinkError;
 use crate::config::{Pipeline, Sampling};
-use crate::pipeline::RunResult;
+use crate::pipeline::{CaseResult, RunResult};
 use crate::stats::DriftStatistics;
 
 /// One depth of one case.
@@ -80,39 +77,50 @@ pub struct Summary {
     pub cases: Vec<CaseSummary>,
 }
 
-/// Inputs of one case's summary.
-pub struct CaseInput<'a> {
+/// What one case's summary is made of: a run's [`CaseResult`] ([`CaseSummaryInput::of_case`]),
+/// or the same counts and statistics rebuilt from the drift samples on disk (`wavestrike stats`).
+pub struct CaseSummaryInput<'a> {
+    /// Index into `pipeline.cases`.
     pub case_index: usize,
     pub members: u32,
+    /// Members stopped before the deepest depth (`StopReason::is_quarantined`).
     pub failed_members: u32,
     pub covered_probability: Option<f64>,
+    /// One per depth.
     pub statistics: &'a [DriftStatistics],
+}
+
+impl<'a> CaseSummaryInput<'a> {
+    /// The input of case `case_index` of a whole run.
+    pub fn of_case(case_index: usize, case: &'a CaseResult) -> CaseSummaryInput<'a> {
+        CaseSummaryInput {
+            case_index,
+            members: case.members.len() as u32,
+            failed_members: case
+                .members
+                .iter()
+                .filter(|m| m.stop_reason.is_quarantined())
+                .count() as u32,
+            covered_probability: case.ensemble.covered_probability,
+            statistics: &case.statistics,
+        }
+    }
 }
 
 impl Summary {
     /// The summary of a whole run held in memory: what a run writes and what the calibration's
     /// confirmation run is judged from, built one way.
     pub fn of_run(pipeline: &Pipeline, run: &RunResult) -> Summary {
-        let inputs: Vec<CaseInput> = run
+        let inputs: Vec<CaseSummaryInput> = run
             .cases
             .iter()
             .enumerate()
-            .map(|(ci, c)| CaseInput {
-                case_index: ci,
-                members: c.members.len() as u32,
-                failed_members: c
-                    .members
-                    .iter()
-                    .filter(|m| m.stop_reason.is_quarantined())
-                    .count() as u32,
-                covered_probability: c.ensemble.covered_probability,
-                statistics: &c.statistics,
-            })
+            .map(|(ci, c)| CaseSummaryInput::of_case(ci, c))
             .collect();
-        Summary::build(pipeline, &inputs)
+        Summary::of_cases(pipeline, &inputs)
     }
 
-    pub fn build(pipeline: &Pipeline, cases: &[CaseInput]) -> Summary {
+    pub fn of_cases(pipeline: &Pipeline, cases: &[CaseSummaryInput]) -> Summary {
         let depths = pipeline.depths_m();
         Summary {
             run_id: crate::run_id::run_id(pipeline),
@@ -163,13 +171,11 @@ impl Summary {
         }
     }
 
-    /// Write `summary.json` atomically.
-    pub fn write(&self, path: &Path) -> Result<(), SinkError> {
-        let mut text =
-            serde_json::to_string_pretty(self).map_err(|e| SinkError::format("summary.json", e))?;
+    /// The text of `summary.json` (pretty JSON, newline-terminated).
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        let mut text = serde_json::to_string_pretty(self)?;
         text.push('\n');
-        write_atomic(path, text.as_bytes())?;
-        Ok(())
+        Ok(text)
     }
 
     /// The per-case table of q0.05 / q0.5 / q0.95 by depth printed after a run.

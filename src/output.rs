@@ -22,6 +22,7 @@ use crate::layout::{
     OWNED_ENTRIES, PIPELINE_FILE, SUMMARY_FILE, WHOLE_RUN_ENTRIES,
 };
 use crate::pipeline::RunResult;
+use crate::report::findings::{run_drift_tables, run_drift_views};
 use crate::report::{self, CaseDrifts, DriftTable};
 use crate::sinks::atomic::write_atomic;
 use crate::sinks::parquet;
@@ -750,18 +751,8 @@ pub fn write_run(
     if result.shard.is_whole_run() {
         let summary = Summary::of_run(pipeline, &result);
         table = summary.table();
-        let depths = pipeline.depths_m().len();
-        let tables: Vec<DriftTable> = result
-            .cases
-            .iter()
-            .map(|c| DriftTable::from_case(c, depths))
-            .collect();
-        let drifts: Vec<CaseDrifts> = tables
-            .iter()
-            .zip(&result.cases)
-            .enumerate()
-            .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
-            .collect();
+        let tables = run_drift_tables(pipeline, &result);
+        let drifts = run_drift_views(&tables, &result);
         let statistics: Vec<&[_]> = result.cases.iter().map(|c| &c.statistics[..]).collect();
         files.extend(write_whole_run_products(
             &dir.root,

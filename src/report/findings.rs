@@ -99,19 +99,28 @@ pub fn check_findings(summary: &Summary, cases: &[CaseDrifts]) -> Vec<Finding> {
 /// same summary and drift tables a run's `report.md` is judged from.
 pub fn check_run_findings(pipeline: &Pipeline, run: &RunResult) -> Vec<Finding> {
     let summary = Summary::of_run(pipeline, run);
+    let tables = run_drift_tables(pipeline, run);
+    check_findings(&summary, &run_drift_views(&tables, run))
+}
+
+/// The per-case drift tables of a whole run held in memory, in case order: what `report.md`,
+/// the figures and the findings read (borrow them with [`run_drift_views`]).
+pub fn run_drift_tables(pipeline: &Pipeline, run: &RunResult) -> Vec<DriftTable> {
     let depths = pipeline.depths_m().len();
-    let tables: Vec<DriftTable> = run
-        .cases
+    run.cases
         .iter()
         .map(|c| DriftTable::from_case(c, depths))
-        .collect();
-    let drifts: Vec<CaseDrifts> = tables
+        .collect()
+}
+
+/// Views of [`run_drift_tables`]`(pipeline, run)`, each with its case's index and ensemble.
+pub fn run_drift_views<'a>(tables: &'a [DriftTable], run: &'a RunResult) -> Vec<CaseDrifts<'a>> {
+    tables
         .iter()
         .zip(&run.cases)
         .enumerate()
         .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
-        .collect();
-    check_findings(&summary, &drifts)
+        .collect()
 }
 
 /// The findings' explanation (with the thresholds) and their table, as `report.md` and the

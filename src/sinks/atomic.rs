@@ -63,10 +63,6 @@ impl AtomicFile {
         AtomicFile::create_at(path, tmp)
     }
 
-    pub fn path(&self) -> &Path {
-        &self.final_path
-    }
-
     /// Flush, sync and rename to the final name. On any failure the temporary is removed and the
     /// final name keeps what it held before.
     pub fn commit(mut self) -> Result<PathBuf, SinkError> {

@@ -525,16 +525,6 @@ pub fn stats_columns() -> Vec<ColumnSpec> {
     v
 }
 
-/// The columns of a dataset by its directory name.
-pub fn dataset_columns(dataset: &str) -> Option<Vec<ColumnSpec>> {
-    match dataset {
-        DRIFT_DATASET => Some(drift_columns()),
-        MEMBERS_DATASET => Some(members_columns()),
-        STATS_DATASET => Some(stats_columns()),
-        _ => None,
-    }
-}
-
 /// The Arrow schema of a column list, with each column's doc and unit in its field metadata.
 pub fn schema(columns: &[ColumnSpec]) -> Schema {
     Schema::new(
@@ -563,18 +553,6 @@ pub const META_MODEL: &str = "wavestrike.model_switches";
 pub const META_DEPTHS: &str = "wavestrike.depths_m";
 pub const META_CRATE_VERSION: &str = "wavestrike.crate_version";
 pub const META_RUN_ID: &str = "wavestrike.run_id";
-pub const METADATA_KEYS: &[&str] = &[
-    META_DATASET,
-    META_PARTITION,
-    META_RUN_ID,
-    META_PIPELINE_NAME,
-    META_PIPELINE_TOML,
-    META_PIPELINE_SHA256,
-    META_SEED,
-    META_MODEL,
-    META_DEPTHS,
-    META_CRATE_VERSION,
-];
 
 fn key_values(
     pipeline: &Pipeline,

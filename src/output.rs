@@ -427,7 +427,10 @@ pub struct ShardManifest {
     pub trajectories_integrated: u64,
     pub steps_accepted: u64,
     pub failed_members: Vec<FailedMember>,
-    /// Wall-clock seconds per stage (slope sampling, integration, slicing, statistics, each sink).
+    /// Wall-clock seconds per stage: `slope_sampling`, `integration` (depth crossings are located
+    /// inside it), `drift_gathering` (crossings into per-case drift tables), `statistics`, then
+    /// `sink:<name>` per sink (`summary`, `report`, `figures`, `clearance`, `clearance_figures`,
+    /// `stats`, `parquet`, `mcap`).
     pub timings_s: Vec<(String, f64)>,
     pub threads: usize,
     pub host: String,
@@ -738,7 +741,7 @@ pub fn write_run(
     let mut timings: Vec<(String, f64)> = vec![
         ("slope_sampling".into(), result.timings.slope_sampling_s),
         ("integration".into(), result.timings.integration_s),
-        ("slicing".into(), result.timings.slicing_s),
+        ("drift_gathering".into(), result.timings.drift_gathering_s),
         ("statistics".into(), result.timings.statistics_s),
     ];
     let mut files = Vec::new();

@@ -6,7 +6,7 @@
 
 use std::collections::HashMap;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -242,10 +242,11 @@ pub struct CaseResult {
 pub struct StageTimings {
     pub slope_sampling_s: f64,
     pub integration_s: f64,
-    pub slicing_s: f64,
+    /// Gathering the members' depth crossings into per-case drift tables (the crossings
+    /// themselves are located inside the integrator's step loop, so their cost is in
+    /// `integration_s`).
+    pub drift_gathering_s: f64,
     pub statistics_s: f64,
-    /// Per sink, filled by the sinks.
-    pub sinks_s: Vec<(String, f64)>,
 }
 
 /// Everything a run produced, for the sinks.
@@ -395,7 +396,7 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
     progress.finish_and_clear();
     let integration = t1.elapsed();
 
-    // Slicing: the crossings were located inside the step loop; gathering them per depth is this stage.
+    // The crossings were located inside the step loop; gathering them per depth is this stage.
     let t2 = Instant::now();
     let depths = pipeline.depths_m().len();
     let mut by_case: Vec<Vec<MemberResult>> = vec![Vec::new(); pipeline.cases.len()];
@@ -414,7 +415,7 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
                 .collect()
         })
         .collect();
-    timings.slicing_s = t2.elapsed().as_secs_f64();
+    timings.drift_gathering_s = t2.elapsed().as_secs_f64();
     timings.integration_s = integration.as_secs_f64();
 
     let t3 = Instant::now();
@@ -446,9 +447,4 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
         trajectories_integrated,
         steps_accepted: steps,
     }
-}
-
-/// Seconds of a duration, for timing tables.
-pub fn seconds(d: Duration) -> f64 {
-    d.as_secs_f64()
 }

@@ -1,0 +1,235 @@
+//! Writing a run: every enabled sink in order, timed, then the shard's manifest. The whole-run
+//! products are wired by one function, for a run and for `wavestrike stats`.
+
+use std::fs;
+use std::path::Path;
+use std::time::Instant;
+
+use crate::config::Pipeline;
+use crate::integrity;
+use crate::layout::{self, SUMMARY_FILE};
+use crate::pipeline::RunResult;
+use crate::report::findings::{run_drift_tables, run_drift_views};
+use crate::report::{self, CaseDrifts};
+use crate::sinks::atomic::write_atomic;
+use crate::sinks::parquet;
+use crate::sinks::SinkError;
+use crate::stats::DriftStatistics;
+use crate::summary::Summary;
+
+use super::manifest::{
+    sealed_json, shard_manifest_path, write_merged_manifest, FailedMember, ShardManifest,
+};
+use super::{check_pipeline_file, OutputDir, OutputError, RunReport};
+
+/// Times one sink and records it.
+pub struct SinkClock<'a> {
+    pub(super) timings: &'a mut Vec<(String, f64)>,
+}
+
+impl SinkClock<'_> {
+    fn time<T>(
+        &mut self,
+        name: &str,
+        f: impl FnOnce() -> Result<T, OutputError>,
+    ) -> Result<T, OutputError> {
+        let t = Instant::now();
+        let r = f()?;
+        self.timings
+            .push((format!("sink:{name}"), t.elapsed().as_secs_f64()));
+        Ok(r)
+    }
+}
+
+fn failed_members(pipeline: &Pipeline, result: &RunResult) -> Vec<FailedMember> {
+    result
+        .cases
+        .iter()
+        .flat_map(|c| c.members.iter())
+        .filter(|m| m.stop_reason.is_quarantined())
+        .map(|m| FailedMember {
+            case: pipeline.cases[m.case_index].name.clone(),
+            member: m.member.index,
+            reason: m.stop_reason.as_str().to_string(),
+            t_s: m.t_final_s,
+        })
+        .collect()
+}
+
+/// Write every enabled output of a run (or shard) into `dir`, then its manifest.
+pub fn write_run(
+    dir: &OutputDir,
+    pipeline: &Pipeline,
+    result: RunResult,
+) -> Result<RunReport, OutputError> {
+    // Every sink reads the run id from the pipeline: make it the directory's (adopted on resume).
+    let with_id;
+    let pipeline = if pipeline.run_id.as_deref() == Some(dir.run_id.as_str()) {
+        pipeline
+    } else {
+        let mut p = pipeline.clone();
+        p.run_id = Some(dir.run_id.clone());
+        with_id = p;
+        &with_id
+    };
+    let mut timings: Vec<(String, f64)> = vec![
+        ("slope_sampling".into(), result.timings.slope_sampling_s),
+        ("integration".into(), result.timings.integration_s),
+        ("drift_gathering".into(), result.timings.drift_gathering_s),
+        ("statistics".into(), result.timings.statistics_s),
+    ];
+    let mut files = Vec::new();
+    let mut clock = SinkClock {
+        timings: &mut timings,
+    };
+    let failed = failed_members(pipeline, &result);
+
+    let mut table = String::new();
+    if result.shard.is_whole_run() {
+        let summary = Summary::of_run(pipeline, &result);
+        table = summary.table();
+        let tables = run_drift_tables(pipeline, &result);
+        let drifts = run_drift_views(&tables, &result);
+        let statistics: Vec<&[_]> = result.cases.iter().map(|c| &c.statistics[..]).collect();
+        files.extend(write_whole_run_products(
+            &dir.root,
+            pipeline,
+            &summary,
+            &drifts,
+            &statistics,
+            &mut clock,
+        )?);
+    }
+    if pipeline.outputs.parquet {
+        clock.time("parquet", || {
+            files.extend(parquet::write_shard(&dir.root, pipeline, &result)?);
+            Ok(())
+        })?;
+    }
+
+    if pipeline.outputs.mcap.enabled {
+        let written = clock.time(crate::sinks::mcap::SINK_NAME, || {
+            Ok(crate::sinks::mcap::write_run(&dir.root, pipeline, &result)?)
+        })?;
+        files.extend(written.into_iter().map(|f| f.file));
+    }
+
+    let manifest = ShardManifest {
+        run_id: dir.run_id.clone(),
+        pipeline: pipeline.name().to_string(),
+        pipeline_sha256: pipeline.hash(),
+        seed: pipeline.seed,
+        crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        shard_index: result.shard.index,
+        shard_count: result.shard.count,
+        members_integrated: result.members_integrated,
+        trajectories_integrated: result.trajectories_integrated,
+        steps_accepted: result.steps_accepted,
+        failed_members: failed.clone(),
+        timings_s: timings,
+        threads: rayon::current_num_threads(),
+        host: hostname(),
+        finished_at_unix_s: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0),
+        file_checksums: integrity::checksum_files(&dir.root, &files)?,
+        files,
+        manifest_sha256: String::new(),
+    };
+    let text = sealed_json(&manifest, "manifest")?;
+    check_pipeline_file(&dir.root, pipeline)?;
+    write_atomic(&shard_manifest_path(&dir.root, dir.shard), text.as_bytes())?;
+    let merged = write_merged_manifest(&dir.root, pipeline)?;
+    let footer = format!(
+        "wavestrike: {} members integrated ({} distinct trajectories, {} failed) in {:.2} s; shard {} of {}; {} of {} shards complete; outputs in {}",
+        result.members_integrated,
+        result.trajectories_integrated,
+        failed.len(),
+        result.timings.integration_s,
+        dir.shard.index,
+        dir.shard.count,
+        merged.shards_completed.len(),
+        merged.shard_count,
+        dir.root.display()
+    );
+    Ok(RunReport {
+        table,
+        footer,
+        notes: Vec::new(),
+    })
+}
+
+/// The whole-run products of a summary and its cases' drifts, wired one way for a run and for
+/// `wavestrike stats`: `summary.json`, `report.md` and `figures/` (as `[outputs]` asks), the
+/// clearance dataset and figures (sweeps), and `stats/` (Parquet on). Returns the files written.
+pub(super) fn write_whole_run_products(
+    root: &Path,
+    pipeline: &Pipeline,
+    summary: &Summary,
+    drifts: &[CaseDrifts],
+    statistics: &[&[DriftStatistics]],
+    clock: &mut SinkClock,
+) -> Result<Vec<String>, OutputError> {
+    let mut files = Vec::new();
+    clock.time("summary", || {
+        let text = summary
+            .to_json()
+            .map_err(|e| SinkError::format(SUMMARY_FILE, e))?;
+        write_atomic(&root.join(SUMMARY_FILE), text.as_bytes())?;
+        Ok(())
+    })?;
+    files.push(SUMMARY_FILE.to_string());
+    if pipeline.outputs.report {
+        files.extend(clock.time("report", || {
+            Ok(report::write_report(root, pipeline, summary, drifts)?)
+        })?);
+    }
+    if pipeline.outputs.figures {
+        files.extend(clock.time("figures", || {
+            Ok(report::write_figures(root, pipeline, summary, drifts)?)
+        })?);
+    }
+    if pipeline.sweep.is_some() {
+        files.extend(clearance_outputs(root, pipeline, statistics, clock)?);
+    }
+    if pipeline.outputs.parquet {
+        files.push(clock.time("stats", || {
+            Ok(parquet::write_stats(root, pipeline, summary)?)
+        })?);
+    }
+    Ok(files)
+}
+
+/// The `clearance` dataset and, when figures are on, its figures (sweeps, whole run).
+fn clearance_outputs(
+    root: &Path,
+    pipeline: &Pipeline,
+    statistics: &[&[DriftStatistics]],
+    clock: &mut SinkClock,
+) -> Result<Vec<String>, OutputError> {
+    use crate::sinks::{clearance, clearance_figures};
+    let rows = clearance::build_rows(pipeline, statistics);
+    clock.time("clearance", || Ok(clearance::write(root, pipeline, &rows)?))?;
+    let mut files = vec![layout::part_rel(
+        layout::CLEARANCE_DATASET,
+        layout::STATS_PARTITION,
+    )];
+    if pipeline.outputs.figures {
+        files.extend(clock.time("clearance_figures", || {
+            Ok(clearance_figures::write_figures(root, pipeline, &rows)?)
+        })?);
+    }
+    Ok(files)
+}
+
+fn hostname() -> String {
+    std::env::var("HOSTNAME")
+        .ok()
+        .or_else(|| {
+            fs::read_to_string("/etc/hostname")
+                .ok()
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_default()
+}

@@ -27,7 +27,7 @@ use crate::config::Pipeline;
 use crate::layout::{LOCK_EXTENSION, MANIFEST_FILE, MARKER_DIR, PIPELINE_FILE, SUMMARY_FILE};
 use crate::output::{self, Manifest};
 use crate::sinks::atomic::AtomicFile;
-use crate::sinks::parquet::{schema, ColumnSpec, Kind};
+use crate::sinks::parquet::{schema, stats_columns, ColumnSpec, Kind};
 use crate::sinks::SinkError;
 use crate::summary::Summary;
 
@@ -160,8 +160,8 @@ const fn col(
 
 use Kind::{Bool, Dict, Float64, Int32, Int64, UInt64};
 
-/// The catalog's columns (documented in docs/datasets.md; a test compares them).
-pub const COLUMNS: &[ColumnSpec] = &[
+/// The run-level columns of the catalog (one value per run, repeated on its rows).
+pub const RUN_COLUMNS: &[ColumnSpec] = &[
     col("run", Dict, false, "", "run id"),
     col("path", Dict, false, "", "run directory, relative to ROOT"),
     col(
@@ -232,65 +232,46 @@ pub const COLUMNS: &[ColumnSpec] = &[
         "s",
         "when the last completed shard finished (Unix time)",
     ),
-    col("case", Dict, true, "", "case name"),
-    col("sampling", Dict, true, "", "quadrature or monte-carlo"),
-    col(
-        "impact_speed_mps",
-        Float64,
-        true,
-        "m/s",
-        "impact speed V of the case",
-    ),
-    col(
-        "peakedness_n",
-        Float64,
-        true,
-        "",
-        "peakedness n of the slope distribution",
-    ),
-    col(
-        "slope_sigma",
-        Float64,
-        true,
-        "",
-        "slope scale σ of the case",
-    ),
-    col("members", Int32, true, "", "members of the case"),
-    col(
-        "failed_members",
-        Int32,
-        true,
-        "",
-        "members quarantined (summary.json)",
-    ),
-    col("depth_m", Float64, true, "m", "requested depth H"),
-    col(
-        "reached",
-        Int32,
-        true,
-        "",
-        "members that reached the depth (summary.json)",
-    ),
-    col("q05_m", Float64, true, "m", "5 % quantile of the drift r"),
-    col("q50_m", Float64, true, "m", "median of the drift r"),
-    col("q95_m", Float64, true, "m", "95 % quantile of the drift r"),
-    col("mean_m", Float64, true, "m", "mean drift"),
-    col(
-        "std_m",
-        Float64,
-        true,
-        "m",
-        "standard deviation of the drift",
-    ),
-    col(
-        "clearance_radius_m",
-        Float64,
-        true,
-        "m",
-        "clearance radius R",
-    ),
-    col("p_within_clearance", Float64, true, "", "P(r ≤ R)"),
 ];
+
+/// The (case, depth) columns, in catalog order: the stats dataset's columns of these names
+/// (`crate::sinks::parquet::stats_columns`), nullable here (a run without statistics has nulls).
+const CASE_DEPTH_COLUMNS: &[&str] = &[
+    "case",
+    "sampling",
+    "impact_speed_mps",
+    "peakedness_n",
+    "slope_sigma",
+    "members",
+    "failed_members",
+    "depth_m",
+    "reached",
+    "q05_m",
+    "q50_m",
+    "q95_m",
+    "mean_m",
+    "std_m",
+    "clearance_radius_m",
+    "p_within_clearance",
+];
+
+/// The catalog's columns (documented in docs/datasets.md; a test compares them): the run's
+/// ([`RUN_COLUMNS`]), then the (case, depth) columns taken from the stats dataset.
+pub fn columns() -> Vec<ColumnSpec> {
+    let stats = stats_columns();
+    let mut columns = RUN_COLUMNS.to_vec();
+    columns.extend(CASE_DEPTH_COLUMNS.iter().map(|&name| {
+        let spec = stats
+            .iter()
+            .find(|c| c.name == name)
+            .expect("every case-depth column of the catalog is a stats column");
+        ColumnSpec {
+            nullable: true,
+            ..*spec
+        }
+    }));
+    columns
+}
 
 /// Scan `root`, write `root/catalog.parquet` atomically, and return what to print.
 pub fn write_catalog(root: &Path) -> Result<CatalogReport, CatalogError> {
@@ -551,7 +532,7 @@ fn dict(values: Vec<Option<&str>>) -> Result<ArrayRef, SinkError> {
     Ok(Arc::new(a))
 }
 
-/// The catalog's one batch, columns in [`COLUMNS`] order.
+/// The catalog's one batch, columns in [`columns`] order.
 fn batch(runs: &[RunEntry]) -> Result<RecordBatch, SinkError> {
     let rows: Vec<(&RunEntry, &CaseDepth)> = runs
         .iter()
@@ -618,7 +599,7 @@ fn batch(runs: &[RunEntry]) -> Result<RecordBatch, SinkError> {
         f64s(|_, c| c.clearance_radius_m),
         f64s(|_, c| c.p_within_clearance),
     ];
-    RecordBatch::try_new(Arc::new(schema(COLUMNS)), columns)
+    RecordBatch::try_new(Arc::new(schema(&self::columns())), columns)
         .map_err(|e| SinkError::format("catalog", e))
 }
 

@@ -351,7 +351,7 @@ fn summary_of(out: &Path) -> Value {
 
 #[test]
 fn the_catalog_schema_is_the_documented_one_and_bad_roots_are_refused() {
-    // docs/datasets.md's catalog table lists COLUMNS in order with their types and units.
+    // docs/datasets.md's catalog table lists the columns in order with their types and units.
     let text = std::fs::read_to_string(common::root().join("docs/datasets.md")).unwrap();
     let section = text
         .split("\n## ")
@@ -369,7 +369,7 @@ fn the_catalog_schema_is_the_documented_one_and_bad_roots_are_refused() {
             (cells[0].clone(), cells[1].clone(), cells[3].clone())
         })
         .collect();
-    let written: Vec<(String, String, String)> = wavestrike::catalog::COLUMNS
+    let written: Vec<(String, String, String)> = wavestrike::catalog::columns()
         .iter()
         .map(|c| {
             (

@@ -12,7 +12,7 @@ use crate::sinks::parquet;
 use crate::stats::DriftStatistics;
 use crate::summary::{CaseSummaryInput, Summary};
 
-use super::claim::{create_marker, lock_for_writing};
+use super::lock::{create_marker, lock_for_writing};
 use super::manifest::{
     check_shard, dir_run_id, sealed_json, shard_manifest_paths, shard_of_manifest,
     write_merged_manifest, StatsManifest,

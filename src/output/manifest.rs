@@ -12,7 +12,7 @@ use crate::layout::{self, Shard, MANIFEST_DIR, MANIFEST_FILE, PIPELINE_FILE, WHO
 use crate::sinks::atomic::write_atomic;
 use crate::sinks::SinkError;
 
-use super::claim::with_manifest_lock;
+use super::lock::with_manifest_lock;
 use super::OutputError;
 
 /// Where a shard's manifest lives.

@@ -16,6 +16,7 @@
 
 mod claim;
 mod from_disk;
+mod lock;
 mod manifest;
 mod write;
 
@@ -29,7 +30,7 @@ pub use manifest::{
 };
 pub use write::{write_run, SinkClock};
 
-use claim::DirLock;
+use lock::DirLock;
 
 use std::fs;
 use std::path::{Path, PathBuf};

@@ -21,6 +21,7 @@ pub mod pipeline;
 pub mod report;
 pub mod run_id;
 pub mod sea_state;
+pub mod shard_request;
 pub mod sinks;
 pub mod slicing;
 pub mod slope;

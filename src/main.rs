@@ -9,13 +9,14 @@ use anyhow::Context;
 use clap::Parser;
 
 use wavestrike::cli::{
-    resolve_shard_request, CatalogArgs, ClearanceArgs, Cli, Command, RunArgs, StatsArgs,
-    TrajectoryArgs, ValidateArgs, VerifyArgs, EXIT_BAD_INPUT, EXIT_BUSY, EXIT_RUNTIME,
+    CatalogArgs, ClearanceArgs, Cli, Command, RunArgs, StatsArgs, TrajectoryArgs, ValidateArgs,
+    VerifyArgs, EXIT_BAD_INPUT, EXIT_BUSY, EXIT_RUNTIME,
 };
 use wavestrike::config::{ConfigError, Pipeline};
 use wavestrike::integrate::Method;
 use wavestrike::pipeline::Shard;
 use wavestrike::pipeline::{self, RunOptions};
+use wavestrike::shard_request::resolve_shard_request;
 use wavestrike::{clearance_cli, output, trajectory_cli};
 
 /// An error that is the user's input, not a runtime failure.

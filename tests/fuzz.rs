@@ -10,11 +10,12 @@ use proptest::prelude::*;
 use proptest::sample::Index;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-use wavestrike::cli::{resolve_shard, Cli, Command};
+use wavestrike::cli::{Cli, Command};
 use wavestrike::config::{ConfigError, Pipeline};
 use wavestrike::integrate::integrate;
 use wavestrike::model::Dynamics;
 use wavestrike::pipeline::case_ensemble;
+use wavestrike::shard_request::resolve_shard;
 
 /// Pipeline loader cases per run.
 const LOADER_CASES: u32 = 2000;

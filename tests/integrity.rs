@@ -23,9 +23,9 @@ fn smoke_text() -> String {
 /// The binary with no scheduler variables (they would select a shard), in `cwd`.
 fn bin_in(cwd: &Path) -> Command {
     let mut c = common::bin();
-    for v in wavestrike::cli::SHARD_INDEX_ENV
+    for v in wavestrike::shard_request::SHARD_INDEX_ENV
         .iter()
-        .chain(wavestrike::cli::SHARD_COUNT_ENV)
+        .chain(wavestrike::shard_request::SHARD_COUNT_ENV)
     {
         c.env_remove(v);
     }

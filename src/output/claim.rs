@@ -198,9 +198,9 @@ pub struct ShapeDecision {
 pub fn join_run_shape(
     root: &Path,
     pipeline: &Pipeline,
-    request: &crate::cli::ShardRequest,
+    request: &crate::shard_request::ShardRequest,
 ) -> Result<ShapeDecision, OutputError> {
-    use crate::cli::ShardCountSource;
+    use crate::shard_request::ShardCountSource;
     let unchanged = || match &request.range_error {
         Some(e) => Err(OutputError::BadShard(e.0.clone())),
         None => Ok(ShapeDecision {

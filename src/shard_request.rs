@@ -1,0 +1,151 @@
+//! Which shard this process is: `--shard-index`/`--shard-count`, else the array-job environment of
+//! the common schedulers (Slurm, Kubernetes Indexed Jobs, AWS Batch, Google Batch), checked and
+//! told apart by where the count came from. Library code (claiming an output directory) decides
+//! with it, so it lives apart from the command line's parsing.
+
+use crate::layout::Shard;
+
+/// Scheduler variables holding this task's index, in the order they are consulted.
+pub const SHARD_INDEX_ENV: &[&str] = &[
+    "SLURM_ARRAY_TASK_ID",
+    "JOB_COMPLETION_INDEX",
+    "AWS_BATCH_JOB_ARRAY_INDEX",
+    "BATCH_TASK_INDEX",
+];
+/// Scheduler variables holding the number of tasks.
+pub const SHARD_COUNT_ENV: &[&str] = &["SLURM_ARRAY_TASK_COUNT", "BATCH_TASK_COUNT"];
+
+/// A shard request that does not make sense (bad input, exit 2).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ShardError(pub String);
+
+/// Where a shard count came from: an explicit flag is binding, a scheduler's array size is not
+/// (a partial or resubmitted array reports its own size, not the run's).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ShardCountSource {
+    /// `--shard-count`.
+    Flag,
+    /// The named scheduler variable (e.g. `SLURM_ARRAY_TASK_COUNT`).
+    Environment(String),
+    /// Neither: the whole run.
+    Default,
+}
+
+impl ShardCountSource {
+    /// How error messages name it.
+    pub fn describe(&self) -> String {
+        match self {
+            ShardCountSource::Flag => "--shard-count".into(),
+            ShardCountSource::Environment(n) => format!("environment variable {n}"),
+            ShardCountSource::Default => "no --shard-count (the whole run)".into(),
+        }
+    }
+}
+
+/// A resolved shard and where its count came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShardRequest {
+    pub shard: Shard,
+    pub count_source: ShardCountSource,
+    /// An index from the environment at or beyond an array size from the environment: bad input
+    /// unless the task joins a run of more shards already in the output directory (`--array=2`
+    /// resubmitted alone has size 1). `shard` then holds that index and size as given.
+    pub range_error: Option<ShardError>,
+}
+
+/// Index and count from the flags, else from the array-job environment of common schedulers
+/// (`env` looks a variable up; pass `|n| std::env::var(n).ok()`).
+pub fn resolve_shard(
+    index: Option<u32>,
+    count: Option<u32>,
+    env: impl Fn(&str) -> Option<String>,
+) -> Result<Shard, ShardError> {
+    let request = resolve_shard_request(index, count, env)?;
+    match request.range_error {
+        Some(e) => Err(e),
+        None => Ok(request.shard),
+    }
+}
+
+/// [`resolve_shard`], also telling where the count came from (see [`ShardCountSource`]).
+pub fn resolve_shard_request(
+    index: Option<u32>,
+    count: Option<u32>,
+    env: impl Fn(&str) -> Option<String>,
+) -> Result<ShardRequest, ShardError> {
+    // The first variable of `names` that is set: (how messages name it, its name, its value).
+    let from_env =
+        |names: &[&'static str]| -> Result<Option<(String, &'static str, u32)>, ShardError> {
+            for &n in names {
+                if let Some(v) = env(n) {
+                    let parsed: u32 = v.trim().parse().map_err(|_| {
+                    ShardError(format!(
+                        "environment variable {n} = `{v}` is out of range: allowed a whole number in [0, 4294967295]"
+                    ))
+                })?;
+                    return Ok(Some((format!("environment variable {n}"), n, parsed)));
+                }
+            }
+            Ok(None)
+        };
+    let index_flag = index.is_some();
+    let index = match index {
+        Some(i) => Some(("--shard-index".to_string(), i)),
+        None => from_env(SHARD_INDEX_ENV)?.map(|(src, _, i)| (src, i)),
+    };
+    let (count, count_source) = match count {
+        Some(c) => (
+            Some(("--shard-count".to_string(), c)),
+            ShardCountSource::Flag,
+        ),
+        None => match from_env(SHARD_COUNT_ENV)? {
+            Some((src, name, c)) => (
+                Some((src, c)),
+                ShardCountSource::Environment(name.to_string()),
+            ),
+            None => (None, ShardCountSource::Default),
+        },
+    };
+    if let Some((src, 0)) = &count {
+        return Err(ShardError(format!(
+            "{src}: shard count = 0 is out of range: allowed a whole number >= 1"
+        )));
+    }
+    let mut range_error = None;
+    let shard = match (index, count) {
+        (None, None) => Shard::default(),
+        (Some((src, _)), None) => {
+            return Err(ShardError(format!(
+                "a shard index was given ({src}) but no shard count: pass --shard-count N"
+            )))
+        }
+        (None, Some((_, 1))) => Shard::default(),
+        (None, Some((src, _))) => {
+            return Err(ShardError(format!(
+                "a shard count was given ({src}) but no shard index: pass --shard-index K"
+            )))
+        }
+        (Some((isrc, i)), Some((_, c))) if i >= c => {
+            let hint = if index_flag {
+                ""
+            } else {
+                "; array indices must run 0 .. count-1 (for a 1-based array pass --shard-index = task id - 1, or WAVESTRIKE_SHARD_INDEX_BASE=1 to deploy/slurm/wavestrike-array.sh)"
+            };
+            let e = ShardError(format!(
+                "{isrc}: shard index = {i} is out of range: allowed 0 <= index < shard count ({c}){hint}"
+            ));
+            if !matches!(count_source, ShardCountSource::Environment(_)) {
+                return Err(e);
+            }
+            range_error = Some(e);
+            Shard { index: i, count: c }
+        }
+        (Some((_, i)), Some((_, c))) => Shard { index: i, count: c },
+    };
+    Ok(ShardRequest {
+        shard,
+        count_source,
+        range_error,
+    })
+}

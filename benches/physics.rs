@@ -1,11 +1,14 @@
 //! Benchmarks of the numeric core (issue 8): `cargo bench --bench physics`.
 //!
-//! The fixtures are the test models of `wavestrike::fixtures`, shared with the tests.
+//! The fixtures are the test models of tests/common/fixtures.rs, shared with the tests.
+
+#[path = "../tests/common/fixtures.rs"]
+mod fixtures;
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use wavestrike::fixtures::{self, PAPER_DEPTHS_M};
+use fixtures::PAPER_DEPTHS_M;
 use wavestrike::integrate::{
     dopri_step, integrate, rk4_step, DopriStages, IntegratorSettings, Method,
 };

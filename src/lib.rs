@@ -11,7 +11,6 @@ pub mod catalog;
 pub mod clearance_cli;
 pub mod cli;
 pub mod config;
-pub mod fixtures;
 pub mod integrate;
 pub mod integrity;
 pub mod model;
@@ -26,3 +25,11 @@ pub mod slope;
 pub mod stats;
 pub mod trajectory_cli;
 pub mod verify;
+
+// The test fixtures are shared with tests/ and benches/ by path, not shipped in the library; they
+// name the crate `wavestrike::…`, which the unit tests resolve through this alias.
+#[cfg(test)]
+extern crate self as wavestrike;
+#[cfg(test)]
+#[path = "../tests/common/fixtures.rs"]
+mod fixtures;

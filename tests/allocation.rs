@@ -4,10 +4,13 @@
 //! six depth crossings located on the step interpolants) may allocate only its result's table of
 //! crossings, however many steps it takes.
 
+#[path = "common/fixtures.rs"]
+mod fixtures;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use wavestrike::fixtures::{self, PAPER_DEPTHS_M};
+use fixtures::PAPER_DEPTHS_M;
 use wavestrike::integrate::{
     integrate, IntegrationOutcome, Method, StopReason, TrajectoryRecorder,
 };

@@ -1,9 +1,12 @@
 //! The dynamics against what can be known exactly: closed-form solutions, conservation laws,
 //! symmetry and convergence order (issue 2, "Verification").
 
+#[path = "common/fixtures.rs"]
+mod fixtures;
+
+use fixtures::{PAPER_DEPTHS_M, REFERENCE_SLOPES};
 use nalgebra::Vector3;
 use wavestrike::body::BodySpec;
-use wavestrike::fixtures::{self, PAPER_DEPTHS_M, REFERENCE_SLOPES};
 use wavestrike::integrate::{
     integrate, IntegratorSettings, Method, StopReason, StopSettings, TrajectoryRecorder,
 };

@@ -1,10 +1,16 @@
 //! Test models shared by the tests and the benches: the D0 body and the reference members of
 //! model.md (V = 300 m/s, σ = 0.2, s = 0.05, 1.0 and 4.36).
+//!
+//! Not part of the library: each user includes this file as its own module, by path (the
+//! integration tests and benches with `#[path = "…/common/fixtures.rs"] mod fixtures;`, the
+//! library's unit tests under `cfg(test)`), so it names the crate `wavestrike::…` from either side.
+// Each includer uses only some of the fixtures.
+#![allow(dead_code)]
 
-use crate::body::BodySpec;
-use crate::integrate::{IntegratorSettings, Method, StopSettings};
-use crate::model::dynamics::{Dynamics, State};
-use crate::model::ModelSwitches;
+use wavestrike::body::BodySpec;
+use wavestrike::integrate::{IntegratorSettings, Method, StopSettings};
+use wavestrike::model::dynamics::{Dynamics, State};
+use wavestrike::model::ModelSwitches;
 
 /// The paper's depths (m).
 pub const PAPER_DEPTHS_M: [f64; 6] = [12.2, 50.0, 91.4, 150.0, 200.0, 250.0];

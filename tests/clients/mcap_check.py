@@ -27,7 +27,7 @@ EXPECTED_TOPICS = {
     "/crossings": "wavestrike.v1.DepthCrossing",
 }
 QUAT_TOL = 1e-9
-# Simulated t = 0 (2000-01-01T00:00:00Z), the epoch of src/sinks/mcap.rs.
+# Simulated t = 0 (2000-01-01T00:00:00Z), the epoch of src/sinks/mcap/mod.rs.
 EPOCH_NS = 946_684_800 * 1_000_000_000
 
 

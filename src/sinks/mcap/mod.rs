@@ -18,6 +18,11 @@
 //! nanosecond, so a file never depends on the wall clock. Every in-message timestamp equals its
 //! log time (and publish time); messages of all members are merged in time order, and at equal
 //! times a member's transform is written before anything that uses its frame.
+//!
+//! This file writes the files (cases in parallel, each file a time-ordered merge of its members'
+//! timelines); the submodules make what goes into them: `timeline` (a member's items in time
+//! order), `scene` (`/scene`), `body_state` (`/body_state`) and `metadata` (`/run` and the
+//! metadata records).
 
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
@@ -26,22 +31,34 @@ use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-use ::mcap::records::{MessageHeader, Metadata};
+use ::mcap::records::MessageHeader;
 use ::mcap::Attachment;
 use foxglove::messages as fg;
 use foxglove::Encode;
-use nalgebra::{UnitQuaternion, Vector3};
-use serde::Serialize;
+use nalgebra::UnitQuaternion;
 
 use super::atomic::AtomicFile;
 use super::mcap_writer::{ChunkCompression, McapWriteOptions, McapWriter};
 use super::proto;
 use super::SinkError;
-use crate::config::{McapCompression, Pipeline, Sampling};
-use crate::model::dynamics::{orientation, Diagnostics, Dynamics, State};
+use crate::config::{McapCompression, Pipeline};
+use crate::model::dynamics::{orientation, Dynamics};
 use crate::output::shard_label;
-use crate::pipeline::{CaseResult, MemberResult, RunResult, Shard};
-use crate::slicing::DepthCrossing;
+use crate::pipeline::{CaseResult, RunResult, Shard};
+
+mod body_state;
+mod metadata;
+mod scene;
+mod timeline;
+
+use body_state::fill_state;
+use metadata::{metadata_records, run_info};
+use scene::scene_update;
+pub use scene::{
+    SceneGeometry, DEPTH_PLANE_HALF_PER_DEEPEST_DEPTH, MIN_DEPTH_PLANE_HALF_M, MIN_SURFACE_HALF_M,
+    SCENE_MARGIN_BODY_LENGTHS,
+};
+use timeline::{ItemKind, Track};
 
 /// Sink name in the manifest timings (`sink:mcap`).
 pub const SINK_NAME: &str = "mcap";
@@ -85,6 +102,15 @@ fn pb_time(ns: u64) -> prost_types::Timestamp {
         seconds: (ns / NS_PER_S) as i64,
         nanos: (ns % NS_PER_S) as i32,
     }
+}
+
+fn fg_quat(q: &UnitQuaternion<f64>) -> Option<fg::Quaternion> {
+    Some(fg::Quaternion {
+        x: q.i,
+        y: q.j,
+        z: q.k,
+        w: q.w,
+    })
 }
 
 /// What one written file holds.
@@ -223,576 +249,6 @@ impl<W: Write> Out<W> {
         self.seq[c] = self.seq[c].wrapping_add(1);
         self.writer.write_message(&header, msg)
     }
-}
-
-/// One step of a member's timeline.
-#[derive(Debug, Clone, Copy)]
-enum ItemKind {
-    /// Sample i: transform, body state, and (every `wake_every`) a scene update.
-    Sample(u32),
-    /// Crossing of depth index d.
-    Crossing(u16),
-    /// End of the member: stop reason (and quarantine when it failed).
-    Stop,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct Item {
-    ns: u64,
-    kind: ItemKind,
-}
-
-/// A member's messages, prepared once (the templates are mutated in place per sample so the
-/// hot loop allocates nothing).
-struct Track<'a> {
-    member: &'a MemberResult,
-    /// The finite prefix of the recorded trajectory (a failed member may end in a non-finite state).
-    samples: &'a [(f64, State)],
-    /// The diagnostics recorded with each of `samples`.
-    diagnostics: &'a [Diagnostics],
-    items: Vec<Item>,
-    next: usize,
-    wake_every: usize,
-    /// `member_<k>`.
-    frame_id: String,
-    tf: fg::FrameTransform,
-    state: proto::BodyState,
-}
-
-impl<'a> Track<'a> {
-    fn new(member: &'a MemberResult) -> Track<'a> {
-        let (samples, diagnostics) = member
-            .trajectory
-            .as_deref()
-            .map(|t| t.finite())
-            .unwrap_or((&[], &[]));
-        let n = samples.len();
-        let mut items = Vec::with_capacity(n + member.crossings.len() + 1);
-        // Crossings in time order, each after the samples at or before it (its frame's transform
-        // is then already published).
-        let mut crossings: Vec<(usize, &DepthCrossing)> = if n > 0 {
-            member
-                .crossings
-                .iter()
-                .enumerate()
-                .filter_map(|(d, c)| c.as_ref().map(|c| (d, c)))
-                .filter(|(_, c)| c.t_s.is_finite() && c.state.iter().all(|v| v.is_finite()))
-                .collect()
-        } else {
-            Vec::new()
-        };
-        crossings.sort_by(|a, b| a.1.t_s.total_cmp(&b.1.t_s).then(a.0.cmp(&b.0)));
-        let mut ci = 0;
-        for (i, (t, _)) in samples.iter().enumerate() {
-            while ci < crossings.len() && crossings[ci].1.t_s < *t {
-                items.push(Item {
-                    ns: log_time_ns(crossings[ci].1.t_s),
-                    kind: ItemKind::Crossing(crossings[ci].0 as u16),
-                });
-                ci += 1;
-            }
-            items.push(Item {
-                ns: log_time_ns(*t),
-                kind: ItemKind::Sample(i as u32),
-            });
-        }
-        for &(d, c) in &crossings[ci..] {
-            items.push(Item {
-                ns: log_time_ns(c.t_s),
-                kind: ItemKind::Crossing(d as u16),
-            });
-        }
-        let last_ns = items.last().map(|i| i.ns).unwrap_or(SIM_EPOCH_UNIX_NS);
-        let recorded = n > 0;
-        if recorded || member.stop_reason.is_quarantined() {
-            items.push(Item {
-                ns: log_time_ns(member.t_final_s).max(last_ns),
-                kind: ItemKind::Stop,
-            });
-        }
-        // Rounding to ns is monotone, so the items are in non-decreasing time order.
-        debug_assert!(items.windows(2).all(|w| w[0].ns <= w[1].ns));
-        let frame_id = member_frame(member.member.index);
-        Track {
-            member,
-            samples,
-            diagnostics,
-            items,
-            next: 0,
-            wake_every: n.div_ceil(WAKE_UPDATES).max(1),
-            tf: fg::FrameTransform {
-                timestamp: None,
-                parent_frame_id: WORLD_FRAME.to_string(),
-                child_frame_id: frame_id.clone(),
-                translation: None,
-                rotation: None,
-            },
-            state: proto::BodyState {
-                member: member.member.index,
-                ..Default::default()
-            },
-            frame_id,
-        }
-    }
-
-    fn is_scene_sample(&self, i: usize) -> bool {
-        i.is_multiple_of(self.wake_every) || i + 1 == self.samples.len()
-    }
-}
-
-/// Half the side of the square depth planes, in deepest requested depths (docs/mcap.md): the
-/// smoke run's drifts (up to 171 m at 91.4 m) stay within twice the deepest depth.
-pub const DEPTH_PLANE_HALF_PER_DEEPEST_DEPTH: f64 = 2.0;
-/// Margin of the depth planes and half side of the sea-surface patch, in body lengths.
-pub const SCENE_MARGIN_BODY_LENGTHS: f64 = 5.0;
-/// Smallest half side of the depth planes (m), so shallow pipelines still show a readable plane.
-pub const MIN_DEPTH_PLANE_HALF_M: f64 = 25.0;
-/// Smallest half side of the sea-surface patch (m).
-pub const MIN_SURFACE_HALF_M: f64 = 10.0;
-
-/// Geometry shared by every scene update of a case.
-///
-/// A function of the pipeline alone (depths and body), never of the members a file holds, so a
-/// `/scene` message is the same whichever shard writes it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SceneGeometry {
-    pub body_length_m: f64,
-    pub body_diameter_m: f64,
-    pub cm_cv_offset_m: f64,
-    /// Half the side of the square depth planes (m).
-    pub plane_half_m: f64,
-    /// Half the side of the sea-surface patch (m).
-    pub surface_half_m: f64,
-    pub depths_m: Vec<f64>,
-}
-
-impl SceneGeometry {
-    /// Depth planes of half side max(2 H_max + 5 L, 25 m) and a surface patch of half side
-    /// max(5 L, 10 m), for the deepest requested depth H_max and the body length L.
-    pub fn of_pipeline(pl: &Pipeline) -> SceneGeometry {
-        let b = &pl.body;
-        let depths_m = pl.depths_m().to_vec();
-        let deepest_m = depths_m.iter().copied().fold(0.0_f64, f64::max);
-        let margin_m = SCENE_MARGIN_BODY_LENGTHS * b.length_m;
-        SceneGeometry {
-            body_length_m: b.length_m,
-            body_diameter_m: b.diameter_m,
-            cm_cv_offset_m: b.cm_cv_offset_m,
-            plane_half_m: (DEPTH_PLANE_HALF_PER_DEEPEST_DEPTH * deepest_m + margin_m)
-                .max(MIN_DEPTH_PLANE_HALF_M),
-            surface_half_m: margin_m.max(MIN_SURFACE_HALF_M),
-            depths_m,
-        }
-    }
-}
-
-fn color(r: f64, g: f64, b: f64, a: f64) -> Option<fg::Color> {
-    Some(fg::Color { r, g, b, a })
-}
-
-fn fg_quat(q: &UnitQuaternion<f64>) -> Option<fg::Quaternion> {
-    Some(fg::Quaternion {
-        x: q.i,
-        y: q.j,
-        z: q.k,
-        w: q.w,
-    })
-}
-
-fn pose(x: f64, y: f64, z: f64, q: &UnitQuaternion<f64>) -> Option<fg::Pose> {
-    Some(fg::Pose {
-        position: Some(fg::Vector3 { x, y, z }),
-        orientation: fg_quat(q),
-    })
-}
-
-fn entity(ns: u64, frame_id: &str, id: String, frame_locked: bool) -> fg::SceneEntity {
-    fg::SceneEntity {
-        timestamp: Some(fg_time(ns)),
-        frame_id: frame_id.to_string(),
-        id,
-        lifetime: None,
-        frame_locked,
-        ..Default::default()
-    }
-}
-
-/// The scene of one member at sample `i`: body, wake so far, its sea surface, the depth planes.
-fn scene_update(geo: &SceneGeometry, track: &Track, i: usize, ns: u64) -> fg::SceneUpdate {
-    let k = track.member.member.index;
-    let frame = &track.frame_id;
-    // The body: a cylinder (tail 80 %) and a nose cone (20 %) along body x, to scale, centred on
-    // the centre of volume, which lies cm_cv_offset_m behind the centre of mass (frame origin).
-    let along_x = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2);
-    let (l, d) = (geo.body_length_m, geo.body_diameter_m);
-    let centre = -geo.cm_cv_offset_m;
-    let tail_len = 0.8 * l;
-    let nose_len = l - tail_len;
-    let mut body = entity(ns, frame, format!("member_{k}/body"), true);
-    body.cylinders = vec![
-        fg::CylinderPrimitive {
-            pose: pose(centre - 0.5 * l + 0.5 * tail_len, 0.0, 0.0, &along_x),
-            size: Some(fg::Vector3 {
-                x: d,
-                y: d,
-                z: tail_len,
-            }),
-            bottom_scale: 1.0,
-            top_scale: 1.0,
-            color: color(0.35, 0.38, 0.42, 1.0),
-        },
-        fg::CylinderPrimitive {
-            pose: pose(centre + 0.5 * l - 0.5 * nose_len, 0.0, 0.0, &along_x),
-            size: Some(fg::Vector3 {
-                x: d,
-                y: d,
-                z: nose_len,
-            }),
-            bottom_scale: 1.0,
-            top_scale: 0.0,
-            color: color(0.85, 0.25, 0.2, 1.0),
-        },
-    ];
-    body.metadata = vec![fg::KeyValuePair {
-        key: "member".into(),
-        value: k.to_string(),
-    }];
-
-    // The wake: the path of the centre of mass so far, every wake_every-th sample plus this one.
-    let mut wake = entity(ns, WORLD_FRAME, format!("member_{k}/wake"), false);
-    let mut points: Vec<fg::Point3> = track.samples[..=i]
-        .iter()
-        .step_by(track.wake_every)
-        .map(|(_, y)| fg::Point3 {
-            x: y[0],
-            y: y[1],
-            z: y[2],
-        })
-        .collect();
-    if !i.is_multiple_of(track.wake_every) {
-        let y = &track.samples[i].1;
-        points.push(fg::Point3 {
-            x: y[0],
-            y: y[1],
-            z: y[2],
-        });
-    }
-    wake.lines = vec![fg::LinePrimitive {
-        r#type: fg::line_primitive::Type::LineStrip as i32,
-        pose: pose(0.0, 0.0, 0.0, &UnitQuaternion::identity()),
-        thickness: 2.0,
-        scale_invariant: true,
-        points,
-        color: color(1.0, 0.75, 0.1, 1.0),
-        ..Default::default()
-    }];
-
-    // The member's sea surface at the impact point: inclined by μ, steepest ascent along the
-    // azimuth ψ, so its upward normal is (−sin μ cos ψ, −sin μ sin ψ, cos μ).
-    let (mu, psi) = (
-        track.member.member.inclination_rad,
-        track.member.member.azimuth_rad,
-    );
-    let tilt = UnitQuaternion::from_axis_angle(
-        &nalgebra::Unit::new_normalize(Vector3::new(psi.sin(), -psi.cos(), 0.0)),
-        mu,
-    );
-    let mut surface = entity(ns, WORLD_FRAME, format!("member_{k}/surface"), false);
-    surface.cubes = vec![fg::CubePrimitive {
-        pose: pose(0.0, 0.0, 0.0, &tilt),
-        size: Some(fg::Vector3 {
-            x: 2.0 * geo.surface_half_m,
-            y: 2.0 * geo.surface_half_m,
-            z: 0.01,
-        }),
-        color: color(0.2, 0.55, 0.9, 0.45),
-    }];
-
-    let mut entities = vec![body, wake, surface];
-    for (di, &h) in geo.depths_m.iter().enumerate() {
-        let mut plane = entity(ns, WORLD_FRAME, format!("depth/{di}"), false);
-        let identity = UnitQuaternion::identity();
-        plane.cubes = vec![fg::CubePrimitive {
-            pose: pose(0.0, 0.0, -h, &identity),
-            size: Some(fg::Vector3 {
-                x: 2.0 * geo.plane_half_m,
-                y: 2.0 * geo.plane_half_m,
-                z: 0.01,
-            }),
-            color: color(0.3, 0.8, 0.6, 0.12),
-        }];
-        plane.texts = vec![fg::TextPrimitive {
-            pose: pose(geo.plane_half_m, 0.0, -h, &identity),
-            billboard: true,
-            font_size: 14.0,
-            scale_invariant: true,
-            color: color(0.3, 0.8, 0.6, 1.0),
-            text: format!("H = {h} m"),
-        }];
-        entities.push(plane);
-    }
-    fg::SceneUpdate {
-        deletions: Vec::new(),
-        entities,
-    }
-}
-
-/// Fill the member's body-state template for sample `(t, y)` with the diagnostics `d` recorded
-/// there. Derived quantities are narrowed to f32 on purpose (see body_state.proto).
-fn fill_state(s: &mut proto::BodyState, d: &Diagnostics, t: f64, y: &State, ns: u64) {
-    let q = orientation(y);
-    let (roll, pitch, yaw) = q.euler_angles();
-    s.timestamp = Some(pb_time(ns));
-    s.t_s = t;
-    s.x_m = y[0];
-    s.y_m = y[1];
-    s.z_m = y[2];
-    s.vx_mps = y[3];
-    s.vy_mps = y[4];
-    s.vz_mps = y[5];
-    s.qw = q.w;
-    s.qx = q.i;
-    s.qy = q.j;
-    s.qz = q.k;
-    s.wx_radps = y[10];
-    s.wy_radps = y[11];
-    s.wz_radps = y[12];
-    s.depth_m = -y[2] as f32;
-    s.r_m = y[0].hypot(y[1]) as f32;
-    s.speed_mps = (y[3] * y[3] + y[4] * y[4] + y[5] * y[5]).sqrt() as f32;
-    s.speed_through_water_mps = d.speed_through_water_mps as f32;
-    s.pitch_down_deg = pitch.to_degrees() as f32;
-    s.yaw_deg = yaw.to_degrees() as f32;
-    s.roll_deg = roll.to_degrees() as f32;
-    s.attack_angle_deg = d.attack_angle_rad.to_degrees() as f32;
-    s.reynolds = d.reynolds as f32;
-    s.omega_param = d.omega_param as f32;
-    s.cd = d.coefficients.cd as f32;
-    s.cl = d.coefficients.cl as f32;
-    s.cm = d.coefficients.cm as f32;
-    s.drag_x_n = d.drag_n.x as f32;
-    s.drag_y_n = d.drag_n.y as f32;
-    s.drag_z_n = d.drag_n.z as f32;
-    s.drag_magnitude_n = d.drag_n.norm() as f32;
-    s.lift_x_n = d.lift_n.x as f32;
-    s.lift_y_n = d.lift_n.y as f32;
-    s.lift_z_n = d.lift_n.z as f32;
-    s.lift_magnitude_n = d.lift_n.norm() as f32;
-    s.weight_buoyancy_z_n = d.weight_buoyancy_n.z as f32;
-    s.hydro_torque_x_nm = d.hydro_torque_nm.x as f32;
-    s.hydro_torque_y_nm = d.hydro_torque_nm.y as f32;
-    s.hydro_torque_z_nm = d.hydro_torque_nm.z as f32;
-    s.buoyancy_torque_x_nm = d.buoyancy_torque_nm.x as f32;
-    s.buoyancy_torque_y_nm = d.buoyancy_torque_nm.y as f32;
-    s.buoyancy_torque_z_nm = d.buoyancy_torque_nm.z as f32;
-}
-
-/// Top-level fields of a serializable config piece as strings (JSON for non-strings).
-fn json_fields<T: Serialize>(value: &T) -> BTreeMap<String, String> {
-    let mut out = BTreeMap::new();
-    match serde_json::to_value(value) {
-        Ok(serde_json::Value::Object(map)) => {
-            for (k, v) in map {
-                let s = match v {
-                    serde_json::Value::String(s) => s,
-                    other => other.to_string(),
-                };
-                out.insert(k, s);
-            }
-        }
-        Ok(other) => {
-            out.insert("value".into(), other.to_string());
-        }
-        Err(e) => {
-            out.insert("serialization_error".into(), e.to_string());
-        }
-    }
-    out
-}
-
-fn json_string<T: Serialize>(value: &T) -> String {
-    serde_json::to_string(value).unwrap_or_else(|e| format!("serialization error: {e}"))
-}
-
-fn case_parameters(input: &CaseInput) -> proto::CaseParameters {
-    let c = &input.case.case;
-    let mut p = proto::CaseParameters {
-        name: c.name.clone(),
-        index: input.case_index as u32,
-        impact_speed_mps: c.impact_speed_mps,
-        peakedness_n: c.peakedness_n,
-        slope_sigma: c.slope_sigma,
-        azimuth_deg: c.azimuth_rad.to_degrees(),
-        random_azimuth: c.random_azimuth,
-        member_count: input.case.ensemble.members.len() as u32,
-        covered_probability: input.case.ensemble.covered_probability.unwrap_or(0.0),
-        ..Default::default()
-    };
-    match c.sampling {
-        Sampling::Quadrature { intervals, s_max } => {
-            p.sampling = "quadrature".into();
-            p.intervals = intervals;
-            p.s_max = s_max;
-        }
-        Sampling::MonteCarlo { members, seed } => {
-            p.sampling = "monte-carlo".into();
-            p.monte_carlo_members = members;
-            p.seed = seed;
-        }
-    }
-    p
-}
-
-fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
-    let pl = input.pipeline;
-    let b = &pl.body;
-    let (j1, j2) = input.dynamics.inertia();
-    proto::RunInfo {
-        timestamp: Some(pb_time(SIM_EPOCH_UNIX_NS)),
-        pipeline_name: pl.name().to_string(),
-        pipeline_sha256: pl.hash(),
-        crate_version: env!("CARGO_PKG_VERSION").to_string(),
-        seed: pl.seed,
-        shard_index: input.shard.index,
-        shard_count: input.shard.count,
-        depths_m: pl.depths_m().to_vec(),
-        case_parameters: Some(case_parameters(input)),
-        body: Some(proto::BodyParameters {
-            name: b.name.clone(),
-            mass_kg: b.mass_kg,
-            length_m: b.length_m,
-            diameter_m: b.diameter_m,
-            volume_m3: b.volume_m3,
-            cm_cv_offset_m: b.cm_cv_offset_m,
-            axial_inertia_kgm2: j1,
-            transverse_inertia_kgm2: j2,
-        }),
-        decimation: pl.outputs.mcap.decimation,
-        integrator_json: json_string(&pl.integrator),
-        model_json: json_string(&pl.model),
-        stopping_json: json_string(&pl.stopping),
-        members: tracks
-            .iter()
-            .map(|t| {
-                let m = t.member;
-                proto::MemberInfo {
-                    member: m.member.index,
-                    frame_id: if t.samples.is_empty() {
-                        String::new()
-                    } else {
-                        t.frame_id.clone()
-                    },
-                    slope_scaled: m.member.slope_scaled,
-                    slope: m.member.slope,
-                    inclination_deg: m.member.inclination_rad.to_degrees(),
-                    azimuth_deg: m.member.azimuth_rad.to_degrees(),
-                    weight: m.member.weight,
-                    stop_reason: m.stop_reason.as_str().to_string(),
-                    failed: m.stop_reason.is_quarantined(),
-                    t_final_s: m.t_final_s,
-                    steps_accepted: m.steps_accepted,
-                    steps_rejected: m.steps_rejected,
-                    samples: t.samples.len() as u64,
-                    recorded: m.trajectory.is_some(),
-                }
-            })
-            .collect(),
-        epoch_unix_ns: SIM_EPOCH_UNIX_NS,
-    }
-}
-
-fn metadata_records(input: &CaseInput, tracks: &[Track]) -> Vec<Metadata> {
-    let pl = input.pipeline;
-    let mcap_cfg = &pl.outputs.mcap;
-    let mut run = BTreeMap::new();
-    run.insert("run_id".into(), crate::run_id::run_id(pl));
-    run.insert("pipeline".into(), pl.name().to_string());
-    run.insert("description".into(), pl.description.clone());
-    run.insert("pipeline_sha256".into(), pl.hash());
-    run.insert("crate".into(), env!("CARGO_PKG_NAME").to_string());
-    run.insert(
-        "crate_version".into(),
-        env!("CARGO_PKG_VERSION").to_string(),
-    );
-    run.insert("seed".into(), pl.seed.to_string());
-    run.insert("shard_index".into(), input.shard.index.to_string());
-    run.insert("shard_count".into(), input.shard.count.to_string());
-    run.insert("depths_m".into(), json_string(&pl.depths_m));
-    run.insert("epoch_unix_ns".into(), SIM_EPOCH_UNIX_NS.to_string());
-    run.insert(
-        "time_mapping".into(),
-        "log_time_ns = epoch_unix_ns + round(t_s * 1e9); epoch = 2000-01-01T00:00:00Z".into(),
-    );
-    run.insert("decimation".into(), mcap_cfg.decimation.to_string());
-    run.insert("members_selection".into(), json_string(&mcap_cfg.members));
-    run.insert("compression".into(), json_string(&mcap_cfg.compression));
-
-    let c = &input.case.case;
-    let mut case = BTreeMap::new();
-    case.insert("name".into(), c.name.clone());
-    case.insert("index".into(), input.case_index.to_string());
-    case.insert("impact_speed_mps".into(), json_string(&c.impact_speed_mps));
-    case.insert("peakedness_n".into(), json_string(&c.peakedness_n));
-    case.insert("slope_sigma".into(), json_string(&c.slope_sigma));
-    if let Some(w) = &c.sea_state {
-        case.insert("sea_state".into(), json_string(w));
-    }
-    case.insert("sampling".into(), json_string(&c.sampling));
-    case.insert(
-        "azimuth_deg".into(),
-        json_string(&c.azimuth_rad.to_degrees()),
-    );
-    case.insert("random_azimuth".into(), c.random_azimuth.to_string());
-    case.insert(
-        "member_count".into(),
-        input.case.ensemble.members.len().to_string(),
-    );
-    if let Some(p) = input.case.ensemble.covered_probability {
-        case.insert("covered_probability".into(), json_string(&p));
-    }
-    let recorded: Vec<u32> = tracks
-        .iter()
-        .filter(|t| !t.samples.is_empty())
-        .map(|t| t.member.member.index)
-        .collect();
-    case.insert("recorded_members".into(), json_string(&recorded));
-    let failed: Vec<(u32, &str)> = tracks
-        .iter()
-        .filter(|t| t.member.stop_reason.is_quarantined())
-        .map(|t| (t.member.member.index, t.member.stop_reason.as_str()))
-        .collect();
-    case.insert("quarantined_members".into(), json_string(&failed));
-
-    vec![
-        Metadata {
-            name: "run".into(),
-            metadata: run,
-        },
-        Metadata {
-            name: "case".into(),
-            metadata: case,
-        },
-        Metadata {
-            name: "body".into(),
-            metadata: json_fields(&pl.body),
-        },
-        Metadata {
-            name: "model".into(),
-            metadata: json_fields(&pl.model),
-        },
-        Metadata {
-            name: "integrator".into(),
-            metadata: json_fields(&pl.integrator),
-        },
-        Metadata {
-            name: "stopping".into(),
-            metadata: json_fields(&pl.stopping),
-        },
-        Metadata {
-            name: "outputs.mcap".into(),
-            metadata: json_fields(mcap_cfg),
-        },
-    ]
 }
 
 fn fg_schema(schema: Option<foxglove::Schema>) -> foxglove::Schema {

@@ -10,9 +10,8 @@ use wavestrike::body::BodySpec;
 use wavestrike::integrate::{
     integrate, IntegratorSettings, Method, StopReason, StopSettings, TrajectoryRecorder,
 };
-use wavestrike::model::dynamics::{
-    angular_velocity, make_state, orientation, Dynamics, State, STATE_LEN,
-};
+use wavestrike::model::dynamics::Dynamics;
+use wavestrike::model::state::{angular_velocity, make_state, orientation, State, STATE_LEN};
 use wavestrike::model::{CoefficientModel, ModelSwitches};
 
 fn mk84() -> BodySpec {

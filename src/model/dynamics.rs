@@ -1,8 +1,7 @@
 //! The 6-DOF right-hand side (model.md §2.1-2.6): gravity, buoyancy, drag, lift, hydrodynamic and
 //! buoyancy torques, rigid-body kinematics and Euler's equations in the body frame M.
 //!
-//! The state layout is [`super::state`]'s (re-exported here for the callers that name it
-//! through this module).
+//! The state layout is [`super::state`]'s.
 
 use nalgebra::{Matrix3, Quaternion, Vector3};
 
@@ -11,10 +10,7 @@ use super::coefficients::{
 };
 use super::entry::EntryBody;
 use super::kernels::atan2_upper;
-pub use super::state::{
-    angular_velocity, make_state, normalise_quaternion, orientation, position, rotation_matrix,
-    velocity, State, OMEGA, POS, QUAT, STATE_LEN, VEL,
-};
+use super::state::{angular_velocity, rotation_matrix, velocity, State, POS, QUAT, VEL};
 use super::{
     AttackAngleConvention, BodyLength, LiftDirectionPastBroadside, ModelSwitches, OmegaMode,
     PressureCentreForces, ReferenceArea,

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::fixtures;
+use crate::model::state::{make_state, STATE_LEN};
 use nalgebra::UnitQuaternion;
 
 /// States over every attack angle, either side of broadside, spinning or not.

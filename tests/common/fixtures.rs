@@ -9,7 +9,8 @@
 
 use wavestrike::body::BodySpec;
 use wavestrike::integrate::{IntegratorSettings, Method, StopSettings};
-use wavestrike::model::dynamics::{Dynamics, State};
+use wavestrike::model::dynamics::Dynamics;
+use wavestrike::model::state::State;
 use wavestrike::model::ModelSwitches;
 
 /// The paper's depths (m).

@@ -1,7 +1,8 @@
 //! The `/body_state` message of one sample: the flat state and the diagnostics recorded with it.
 
 use super::pb_time;
-use crate::model::dynamics::{orientation, Diagnostics, State};
+use crate::model::dynamics::Diagnostics;
+use crate::model::state::{orientation, State};
 use crate::sinks::proto;
 
 /// Fill the member's body-state template for sample `(t, y)` with the diagnostics `d` recorded

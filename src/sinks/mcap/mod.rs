@@ -42,7 +42,8 @@ use super::mcap_writer::{ChunkCompression, McapWriteOptions, McapWriter};
 use super::proto;
 use super::SinkError;
 use crate::config::{McapCompression, Pipeline};
-use crate::model::dynamics::{orientation, Dynamics};
+use crate::model::dynamics::Dynamics;
+use crate::model::state::orientation;
 use crate::pipeline::{CaseResult, RunResult, Shard};
 
 mod body_state;

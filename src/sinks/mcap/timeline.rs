@@ -5,7 +5,8 @@
 use foxglove::messages as fg;
 
 use super::{log_time_ns, member_frame, SIM_EPOCH_UNIX_NS, WAKE_UPDATES, WORLD_FRAME};
-use crate::model::dynamics::{Diagnostics, State};
+use crate::model::dynamics::Diagnostics;
+use crate::model::state::State;
 use crate::pipeline::MemberResult;
 use crate::sinks::proto;
 use crate::slicing::DepthCrossing;

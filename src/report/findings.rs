@@ -13,7 +13,7 @@ use crate::pipeline::RunResult;
 use crate::summary::{CaseSummary, DepthSummary, Summary};
 
 use super::paper::{matching_case, same_parameter, PAPER_CLEARANCE_M};
-use super::{fmt_m, fmt_num, CaseDrifts, DriftTable};
+use super::{fmt_m, fmt_num, run_drift_tables, run_drift_views, CaseDrifts};
 
 /// Medians of two cases differing only in n count as "≈" (item 4) within this factor.
 ///
@@ -101,26 +101,6 @@ pub fn check_run_findings(pipeline: &Pipeline, run: &RunResult) -> Vec<Finding> 
     let summary = Summary::of_run(pipeline, run);
     let tables = run_drift_tables(pipeline, run);
     check_findings(&summary, &run_drift_views(&tables, run))
-}
-
-/// The per-case drift tables of a whole run held in memory, in case order: what `report.md`,
-/// the figures and the findings read (borrow them with [`run_drift_views`]).
-pub fn run_drift_tables(pipeline: &Pipeline, run: &RunResult) -> Vec<DriftTable> {
-    let depths = pipeline.depths_m().len();
-    run.cases
-        .iter()
-        .map(|c| DriftTable::from_case(c, depths))
-        .collect()
-}
-
-/// Views of [`run_drift_tables`]`(pipeline, run)`, each with its case's index and ensemble.
-pub fn run_drift_views<'a>(tables: &'a [DriftTable], run: &'a RunResult) -> Vec<CaseDrifts<'a>> {
-    tables
-        .iter()
-        .zip(&run.cases)
-        .enumerate()
-        .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
-        .collect()
 }
 
 /// The findings' explanation (with the thresholds) and their table, as `report.md` and the

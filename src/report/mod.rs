@@ -27,7 +27,7 @@ pub mod paper;
 use std::path::Path;
 
 use crate::config::Pipeline;
-use crate::pipeline::{CaseEnsemble, CaseResult};
+use crate::pipeline::{CaseEnsemble, CaseResult, RunResult};
 use crate::sinks::atomic::write_atomic;
 use crate::sinks::SinkError;
 use crate::summary::Summary;
@@ -215,3 +215,23 @@ fn opt(x: Option<f64>) -> String {
 
 #[cfg(test)]
 mod tests;
+
+/// The per-case drift tables of a whole run held in memory, in case order: what `report.md`,
+/// the figures and the findings read (borrow them with [`run_drift_views`]).
+pub fn run_drift_tables(pipeline: &Pipeline, run: &RunResult) -> Vec<DriftTable> {
+    let depths = pipeline.depths_m().len();
+    run.cases
+        .iter()
+        .map(|c| DriftTable::from_case(c, depths))
+        .collect()
+}
+
+/// Views of [`run_drift_tables`]`(pipeline, run)`, each with its case's index and ensemble.
+pub fn run_drift_views<'a>(tables: &'a [DriftTable], run: &'a RunResult) -> Vec<CaseDrifts<'a>> {
+    tables
+        .iter()
+        .zip(&run.cases)
+        .enumerate()
+        .map(|(ci, (t, c))| t.view(ci, &c.ensemble))
+        .collect()
+}

@@ -56,7 +56,7 @@ pub struct CaseSummary {
     pub sampling: String,
     pub members: u32,
     /// Members quarantined: stopped before the deepest depth (see the manifest for reasons).
-    pub failed_members: u32,
+    pub quarantined_members: u32,
     /// Quadrature: F(s_max), the slope probability the grid covers (A15).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub covered_probability: Option<f64>,
@@ -84,7 +84,7 @@ pub struct CaseSummaryInput<'a> {
     pub case_index: usize,
     pub members: u32,
     /// Members stopped before the deepest depth (`StopReason::is_quarantined`).
-    pub failed_members: u32,
+    pub quarantined_members: u32,
     pub covered_probability: Option<f64>,
     /// One per depth.
     pub statistics: &'a [DriftStatistics],
@@ -96,7 +96,7 @@ impl<'a> CaseSummaryInput<'a> {
         CaseSummaryInput {
             case_index,
             members: case.members.len() as u32,
-            failed_members: case
+            quarantined_members: case
                 .members
                 .iter()
                 .filter(|m| m.stop_reason.is_quarantined())
@@ -145,7 +145,7 @@ impl Summary {
                             Sampling::MonteCarlo { .. } => "monte-carlo".into(),
                         },
                         members: c.members,
-                        failed_members: c.failed_members,
+                        quarantined_members: c.quarantined_members,
                         covered_probability: c.covered_probability,
                         depths: depths
                             .iter()
@@ -195,8 +195,8 @@ impl Summary {
                 c.slope_sigma,
                 c.members,
                 c.sampling,
-                if c.failed_members > 0 {
-                    format!(", {} failed", c.failed_members)
+                if c.quarantined_members > 0 {
+                    format!(", {} quarantined", c.quarantined_members)
                 } else {
                     String::new()
                 }

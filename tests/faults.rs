@@ -72,7 +72,7 @@ fn a_failing_member_is_quarantined_and_the_run_completes() {
 
         let manifest = read_json(&out.join("manifest.json"));
         assert_eq!(manifest["complete"], true, "{reason}");
-        let failed = manifest["failed_members"].as_array().unwrap();
+        let failed = manifest["quarantined_members"].as_array().unwrap();
         assert!(!failed.is_empty(), "{reason}: no member quarantined");
         for f in failed {
             assert_eq!(f["reason"], *reason, "{reason}: {f}");
@@ -97,7 +97,7 @@ fn a_failing_member_is_quarantined_and_the_run_completes() {
             let n = case["members"].as_u64().unwrap();
             let listed = failed.iter().filter(|f| f["case"] == name).count() as u64;
             assert_eq!(
-                case["failed_members"].as_u64().unwrap(),
+                case["quarantined_members"].as_u64().unwrap(),
                 listed,
                 "{reason} {name}"
             );

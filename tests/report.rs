@@ -229,7 +229,7 @@ fn paper_pipeline_cases_and_depths_match_the_paper_cells_on_constructed_input() 
         .map(|(ci, st)| CaseSummaryInput {
             case_index: ci,
             members: ensembles[ci].members.len() as u32,
-            failed_members: 0,
+            quarantined_members: 0,
             covered_probability: ensembles[ci].covered_probability,
             statistics: st,
         })

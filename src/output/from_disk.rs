@@ -58,7 +58,7 @@ pub fn recompute_stats(root: &Path) -> Result<RunReport, OutputError> {
         .map(|(ci, c)| CaseSummaryInput {
             case_index: ci,
             members: c.members,
-            failed_members: c.failed_members,
+            quarantined_members: c.quarantined_members,
             covered_probability: c.covered_probability,
             statistics: &c.statistics,
         })
@@ -173,7 +173,7 @@ struct CaseFromDisk {
     ensemble: crate::pipeline::CaseEnsemble,
     drift: DriftTable,
     members: u32,
-    failed_members: u32,
+    quarantined_members: u32,
     covered_probability: Option<f64>,
     statistics: Vec<DriftStatistics>,
 }
@@ -213,7 +213,7 @@ fn drift_from_disk(
         .iter()
         .map(|e| vec![vec![None; e.members.len()]; depths.len()])
         .collect();
-    let mut failed: Vec<Vec<bool>> = ensembles
+    let mut quarantined: Vec<Vec<bool>> = ensembles
         .iter()
         .map(|e| vec![false; e.members.len()])
         .collect();
@@ -253,7 +253,7 @@ fn drift_from_disk(
         let reason: StopReason =
             serde_json::from_value(serde_json::Value::String(s.stop_reason.clone()))
                 .map_err(|_| bad(format!("unknown stop_reason `{}`", s.stop_reason)))?;
-        failed[ci][m] |= reason.is_quarantined();
+        quarantined[ci][m] |= reason.is_quarantined();
     }
 
     // Rows missing: name the shards that own them and have not written their file.
@@ -305,7 +305,7 @@ fn drift_from_disk(
                 .collect();
             CaseFromDisk {
                 members: e.members.len() as u32,
-                failed_members: failed[ci].iter().filter(|&&f| f).count() as u32,
+                quarantined_members: quarantined[ci].iter().filter(|&&f| f).count() as u32,
                 covered_probability: e.covered_probability,
                 statistics: case_statistics(pipeline, ci, e, &by_depth),
                 drift: DriftTable {

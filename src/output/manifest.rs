@@ -22,7 +22,7 @@ pub fn shard_manifest_path(root: &Path, shard: Shard) -> PathBuf {
 
 /// A quarantined member: it stopped before the deepest depth (numerical failure, time limit, speed stall).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct FailedMember {
+pub struct QuarantinedMember {
     pub case: String,
     pub member: u32,
     pub reason: String,
@@ -47,7 +47,7 @@ pub struct ShardManifest {
     #[serde(default)]
     pub trajectories_integrated: u64,
     pub steps_accepted: u64,
-    pub failed_members: Vec<FailedMember>,
+    pub quarantined_members: Vec<QuarantinedMember>,
     /// Wall-clock seconds per stage: `slope_sampling`, `integration` (depth crossings are located
     /// inside it), `drift_gathering` (crossings into per-case drift tables), `statistics`, then
     /// `sink:<name>` per sink (`summary`, `report`, `figures`, `clearance`, `clearance_figures`,
@@ -81,7 +81,7 @@ pub struct Manifest {
     pub shards_completed: Vec<u32>,
     pub complete: bool,
     pub members_integrated: u64,
-    pub failed_members: Vec<FailedMember>,
+    pub quarantined_members: Vec<QuarantinedMember>,
     pub shards: Vec<ShardManifest>,
     /// SHA-256 of this file's text with this value empty (the last field).
     #[serde(default)]
@@ -285,9 +285,9 @@ fn merged_manifest(root: &Path, pipeline: &Pipeline) -> Result<Manifest, OutputE
         complete: completed.len() as u32 == shard_count,
         shards_completed: completed,
         members_integrated: shards.iter().map(|s| s.members_integrated).sum(),
-        failed_members: shards
+        quarantined_members: shards
             .iter()
-            .flat_map(|s| s.failed_members.clone())
+            .flat_map(|s| s.quarantined_members.clone())
             .collect(),
         shards,
         manifest_sha256: String::new(),

@@ -25,7 +25,7 @@ pub use from_disk::recompute_stats;
 pub(crate) use manifest::read_sealed;
 pub use manifest::{
     check_shard, dir_run_id, is_whole_run_product, merged_manifest_problem, shard_manifest_path,
-    shard_manifest_paths, shard_of_manifest, write_merged_manifest, FailedMember, Manifest,
+    shard_manifest_paths, shard_of_manifest, write_merged_manifest, Manifest, QuarantinedMember,
     ShardManifest, StatsManifest,
 };
 pub use write::{write_run, SinkClock};

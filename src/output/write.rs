@@ -18,7 +18,7 @@ use crate::stats::DriftStatistics;
 use crate::summary::Summary;
 
 use super::manifest::{
-    sealed_json, shard_manifest_path, write_merged_manifest, FailedMember, ShardManifest,
+    sealed_json, shard_manifest_path, write_merged_manifest, QuarantinedMember, ShardManifest,
 };
 use super::{check_pipeline_file, OutputDir, OutputError, RunReport};
 
@@ -41,13 +41,13 @@ impl SinkClock<'_> {
     }
 }
 
-fn failed_members(pipeline: &Pipeline, result: &RunResult) -> Vec<FailedMember> {
+fn quarantined_members(pipeline: &Pipeline, result: &RunResult) -> Vec<QuarantinedMember> {
     result
         .cases
         .iter()
         .flat_map(|c| c.members.iter())
         .filter(|m| m.stop_reason.is_quarantined())
-        .map(|m| FailedMember {
+        .map(|m| QuarantinedMember {
             case: pipeline.cases[m.case_index].name.clone(),
             member: m.member.index,
             reason: m.stop_reason.as_str().to_string(),
@@ -82,7 +82,7 @@ pub fn write_run(
     let mut clock = SinkClock {
         timings: &mut timings,
     };
-    let failed = failed_members(pipeline, &result);
+    let quarantined = quarantined_members(pipeline, &result);
 
     let mut table = String::new();
     if result.shard.is_whole_run() {
@@ -125,7 +125,7 @@ pub fn write_run(
         members_integrated: result.members_integrated,
         trajectories_integrated: result.trajectories_integrated,
         steps_accepted: result.steps_accepted,
-        failed_members: failed.clone(),
+        quarantined_members: quarantined.clone(),
         timings_s: timings,
         threads: rayon::current_num_threads(),
         host: hostname(),
@@ -142,10 +142,10 @@ pub fn write_run(
     write_atomic(&shard_manifest_path(&dir.root, dir.shard), text.as_bytes())?;
     let merged = write_merged_manifest(&dir.root, pipeline)?;
     let footer = format!(
-        "wavestrike: {} members integrated ({} distinct trajectories, {} failed) in {:.2} s; shard {} of {}; {} of {} shards complete; outputs in {}",
+        "wavestrike: {} members integrated ({} distinct trajectories, {} quarantined) in {:.2} s; shard {} of {}; {} of {} shards complete; outputs in {}",
         result.members_integrated,
         result.trajectories_integrated,
-        failed.len(),
+        quarantined.len(),
         result.timings.integration_s,
         dir.shard.index,
         dir.shard.count,

@@ -154,7 +154,7 @@ pub(super) fn render_report(
     let _ = writeln!(s, "## Cases\n");
     let _ = writeln!(
         s,
-        "| case | V (m/s) | n | σ | sampling | members | failed | F(s_max) | paper case |"
+        "| case | V (m/s) | n | σ | sampling | members | quarantined | F(s_max) | paper case |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for c in &summary.cases {
@@ -168,7 +168,7 @@ pub(super) fn render_report(
             fmt_num(c.slope_sigma),
             c.sampling,
             c.members,
-            c.failed_members,
+            c.quarantined_members,
             c.covered_probability
                 .map(|p| format!("{p:.4}"))
                 .unwrap_or_else(|| "—".into()),

@@ -20,7 +20,7 @@ fn case(name: &str, v: f64, n: f64, sigma: f64, rows: &[Row]) -> CaseSummary {
         sea_state: None,
         sampling: "quadrature".into(),
         members: 101,
-        failed_members: 0,
+        quarantined_members: 0,
         covered_probability: Some(0.96),
         grid: Vec::new(),
         depths: rows

@@ -112,7 +112,7 @@ pub(super) fn run_info(input: &CaseInput, tracks: &[Track]) -> proto::RunInfo {
                     azimuth_deg: m.member.azimuth_rad.to_degrees(),
                     weight: m.member.weight,
                     stop_reason: m.stop_reason.as_str().to_string(),
-                    failed: m.stop_reason.is_quarantined(),
+                    quarantined: m.stop_reason.is_quarantined(),
                     t_final_s: m.t_final_s,
                     steps_accepted: m.steps_accepted,
                     steps_rejected: m.steps_rejected,
@@ -180,12 +180,12 @@ pub(super) fn metadata_records(input: &CaseInput, tracks: &[Track]) -> Vec<Metad
         .map(|t| t.member.member.index)
         .collect();
     case.insert("recorded_members".into(), json_string(&recorded));
-    let failed: Vec<(u32, &str)> = tracks
+    let quarantined: Vec<(u32, &str)> = tracks
         .iter()
         .filter(|t| t.member.stop_reason.is_quarantined())
         .map(|t| (t.member.member.index, t.member.stop_reason.as_str()))
         .collect();
-    case.insert("quarantined_members".into(), json_string(&failed));
+    case.insert("quarantined_members".into(), json_string(&quarantined));
 
     vec![
         Metadata {

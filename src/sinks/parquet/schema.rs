@@ -329,7 +329,7 @@ pub fn members_columns() -> Vec<ColumnSpec> {
         "why the member's integration ended",
     ));
     v.push(col(
-        "failed",
+        "quarantined",
         Bool,
         false,
         "",
@@ -382,7 +382,7 @@ pub fn stats_columns() -> Vec<ColumnSpec> {
     v.extend([
         col("members", Int32, false, "", "members of the case"),
         col(
-            "failed_members",
+            "quarantined_members",
             Int32,
             false,
             "",

@@ -346,7 +346,7 @@ fn write_members(
             chunk.iter().map(|m| stop_key(m.stop_reason)),
         )?;
         cols.bool(
-            "failed",
+            "quarantined",
             chunk.iter().map(|m| m.stop_reason.is_quarantined()),
         );
         cols.i32(
@@ -427,8 +427,8 @@ pub fn write_stats(
     cols.f64("slope_sigma", rows.iter().map(|(_, c, _)| c.slope_sigma));
     cols.i32("members", rows.iter().map(|(_, c, _)| c.members as i32));
     cols.i32(
-        "failed_members",
-        rows.iter().map(|(_, c, _)| c.failed_members as i32),
+        "quarantined_members",
+        rows.iter().map(|(_, c, _)| c.quarantined_members as i32),
     );
     cols.opt_f64(
         "covered_probability",

@@ -333,7 +333,7 @@ pub fn members_columns() -> Vec<ColumnSpec> {
         Bool,
         false,
         "",
-        "quarantined: stopped before the deepest depth (numerical failure, time limit or speed stall; see `stop_reason`)",
+        "stopped before the deepest depth (numerical failure, time limit or speed stall; see `stop_reason`)",
     ));
     v.push(col(
         "depths_reached",

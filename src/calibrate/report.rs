@@ -4,7 +4,8 @@
 use std::fmt::Write as _;
 
 use crate::config::Sampling;
-use crate::report::findings::{check_run_findings, findings_markdown};
+use crate::report::findings::check_run_findings;
+use crate::report::findings_markdown;
 
 use super::{data_conflicts, Outcome, Problem, Quantile};
 

@@ -35,6 +35,7 @@ use crate::summary::Summary;
 pub use comparison::{
     agreement, comparisons, Agreement, Comparison, AGREEMENT_FACTOR, ORDER_FACTOR,
 };
+pub use markdown::findings_markdown;
 use markdown::render_report;
 
 /// Name of the report in the output directory.

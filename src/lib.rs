@@ -13,6 +13,7 @@ pub mod cli;
 pub mod config;
 pub mod integrate;
 pub mod integrity;
+pub mod lanes;
 pub mod layout;
 pub mod model;
 pub mod output;

@@ -5,7 +5,10 @@
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, PI};
 
-use super::kernels::{sin_pi, POW_0_2, POW_0_7, POW_1_8, SIN_2PI_POW_0_7, SIN_PI_POW_1_8};
+use super::kernels::{
+    exp_lanes, sin_pi_lanes, POW_0_2, POW_0_7, POW_1_8, SIN_2PI_POW_0_7, SIN_PI_POW_1_8,
+};
+use crate::lanes::{LaneMask, Lanes};
 
 /// Constants of the paper's eq 8 (C_d).
 pub const CD_BASE: f64 = 0.02;
@@ -84,41 +87,40 @@ const _: () = assert!(
 
 /// θ1 of eq 12 (α ≤ π/2).
 pub fn theta1(alpha: f64) -> f64 {
-    PI * theta1_over_pi(alpha)
+    PI * theta1_over_pi::<f64>(alpha)
 }
 
 /// θ2 of eq 12 (α > π/2).
 pub fn theta2(alpha: f64) -> f64 {
-    PI * theta2_over_pi(alpha)
+    PI * theta2_over_pi::<f64>(alpha)
 }
 
 /// θ1/π = (2α/π)^1.8: the sine takes it as it is (sin θ1 = `sin_pi(θ1/π)`).
 #[inline(always)]
-fn theta1_over_pi(alpha: f64) -> f64 {
-    POW_1_8.pow((alpha * FRAC_2_PI).max(0.0))
+fn theta1_over_pi<L: Lanes>(alpha: L) -> L {
+    POW_1_8.pow_lanes((alpha * L::splat(FRAC_2_PI)).max(L::splat(0.0)))
 }
 
 /// θ2/π = 2 (2α/π − 1)^0.7.
 #[inline(always)]
-fn theta2_over_pi(alpha: f64) -> f64 {
-    2.0 * POW_0_7.pow((alpha * FRAC_2_PI - 1.0).max(0.0))
+fn theta2_over_pi<L: Lanes>(alpha: L) -> L {
+    L::splat(2.0)
+        * POW_0_7.pow_lanes((alpha * L::splat(FRAC_2_PI) - L::splat(1.0)).max(L::splat(0.0)))
 }
 
 /// sin θ1 = sin(π (2α/π)^1.8), by the fused kernel where it has a piece (2α/π ∈ [2⁻¹⁰, 1)),
 /// else as the power and then the sine.
 #[inline(always)]
-fn sin_theta1(alpha: f64) -> f64 {
-    SIN_PI_POW_1_8
-        .eval(alpha * FRAC_2_PI)
-        .unwrap_or_else(|| sin_pi(theta1_over_pi(alpha)))
+fn sin_theta1<L: Lanes>(alpha: L) -> L {
+    let (fused, covered) = SIN_PI_POW_1_8.eval_lanes(alpha * L::splat(FRAC_2_PI));
+    L::branch(covered, || fused, || sin_pi_lanes(theta1_over_pi(alpha)))
 }
 
 /// sin θ2 = sin(2π (2α/π − 1)^0.7), the same way (2α/π − 1 ∈ [2⁻¹⁰, 1)).
 #[inline(always)]
-fn sin_theta2(alpha: f64) -> f64 {
-    SIN_2PI_POW_0_7
-        .eval(alpha * FRAC_2_PI - 1.0)
-        .unwrap_or_else(|| sin_pi(theta2_over_pi(alpha)))
+fn sin_theta2<L: Lanes>(alpha: L) -> L {
+    let (fused, covered) = SIN_2PI_POW_0_7.eval_lanes(alpha * L::splat(FRAC_2_PI) - L::splat(1.0));
+    L::branch(covered, || fused, || sin_pi_lanes(theta2_over_pi(alpha)))
 }
 
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
@@ -132,31 +134,35 @@ pub fn paper_coefficients(alpha: f64, q_r: f64, omega: f64, p: &CoefficientParam
 /// C_l = `cl_steady` + `cl_per_sine` · `sine` (sin θ1 or sin θ2). Everything else is ready
 /// long before those two, so the right-hand side multiplies them into the forces last and the
 /// chain from α to the acceleration is two operations past them instead of six to ten.
+/// Generic over the lanes (one member: `f64`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CoefficientTerms {
-    pub cd_steady: f64,
-    pub cd_per_gauss: f64,
-    pub gauss: f64,
-    pub cl_steady: f64,
-    pub cl_per_sine: f64,
-    pub sine: f64,
-    pub cm: f64,
+pub struct CoefficientTerms<L = f64> {
+    pub cd_steady: L,
+    pub cd_per_gauss: L,
+    pub gauss: L,
+    pub cl_steady: L,
+    pub cl_per_sine: L,
+    pub sine: L,
+    pub cm: L,
+}
+
+impl<L: Lanes> CoefficientTerms<L> {
+    /// Constant coefficients (no Gaussian, no sine).
+    #[inline(always)]
+    pub fn constant(c: Coefficients) -> CoefficientTerms<L> {
+        CoefficientTerms {
+            cd_steady: L::splat(c.cd),
+            cd_per_gauss: L::splat(0.0),
+            gauss: L::splat(0.0),
+            cl_steady: L::splat(c.cl),
+            cl_per_sine: L::splat(0.0),
+            sine: L::splat(0.0),
+            cm: L::splat(c.cm),
+        }
+    }
 }
 
 impl CoefficientTerms {
-    /// Constant coefficients (no Gaussian, no sine).
-    pub fn constant(c: Coefficients) -> CoefficientTerms {
-        CoefficientTerms {
-            cd_steady: c.cd,
-            cd_per_gauss: 0.0,
-            gauss: 0.0,
-            cl_steady: c.cl,
-            cl_per_sine: 0.0,
-            sine: 0.0,
-            cm: c.cm,
-        }
-    }
-
     #[inline(always)]
     pub fn coefficients(&self) -> Coefficients {
         Coefficients {
@@ -169,58 +175,79 @@ impl CoefficientTerms {
 
 /// [`paper_coefficients`] as [`CoefficientTerms`], given sin α and cos α as well, which the
 /// right-hand side already has: sin 2α = 2 sin α cos α saves two transcendental calls per
-/// evaluation.
+/// evaluation. Lane by lane: the nose-first and tail-first branches (α ≤ π/2 or not) are taken
+/// per lane ([`Lanes::branch`]), and the spin terms (Ω ≠ 0, not in D0) per lane in scalar code.
 #[inline(always)]
-pub fn paper_coefficient_terms(
-    alpha: f64,
-    sin_a: f64,
-    cos_a: f64,
-    q_r: f64,
-    omega: f64,
+pub fn paper_coefficient_terms<L: Lanes>(
+    alpha: L,
+    sin_a: L,
+    cos_a: L,
+    q_r: L,
+    omega: L,
     p: &CoefficientParams,
-) -> CoefficientTerms {
-    let q_r_02 = POW_0_2.pow(q_r);
-    let sin_2a = 2.0 * sin_a * cos_a;
-    let omega_term = if omega != 0.0 {
-        CD_OMEGA * omega * theta(alpha, p.theta_exponent).sin()
-    } else {
-        0.0
+) -> CoefficientTerms<L> {
+    let q_r_02 = POW_0_2.pow_lanes(q_r);
+    let sin_2a = L::splat(2.0) * sin_a * cos_a;
+    let spinning = omega.ne(L::splat(0.0));
+    let omega_term = L::branch(
+        spinning,
+        || {
+            L::from_fn(|i| {
+                let (omega, alpha) = (omega.lane(i), alpha.lane(i));
+                if omega != 0.0 {
+                    CD_OMEGA * omega * theta(alpha, p.theta_exponent).sin()
+                } else {
+                    0.0
+                }
+            })
+        },
+        || L::splat(0.0),
+    );
+    let d = alpha - L::splat(FRAC_PI_2);
+    let gauss = exp_lanes(L::splat(-CD_BROADSIDE_WIDTH) * d * d);
+    let nose_first = alpha.le(L::splat(FRAC_PI_2));
+    // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
+    let nose_re_factor = || {
+        if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
+            L::splat(1.0) / q_r_02
+        } else {
+            q_r.map(|q| q.powf(p.cm_nose_reynolds_exponent))
+        }
     };
-    let d = alpha - FRAC_PI_2;
-    let gauss = (-CD_BROADSIDE_WIDTH * d * d).exp();
-    let (sine, cl_per_sine, cl_steady, cm) = if alpha <= FRAC_PI_2 {
-        // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
-        let re_factor = if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
-            1.0 / q_r_02
-        } else {
-            q_r.powf(p.cm_nose_reynolds_exponent)
-        };
-        (
-            sin_theta1(alpha),
-            CL_NOSE * q_r_02,
-            0.0,
-            CM_NOSE * sin_2a * re_factor * p.k_cm,
-        )
-    } else {
-        let spin_lift = if omega != 0.0 {
-            let t2 = theta2(alpha);
-            -CL_TAIL_OMEGA
-                * omega
-                * q_r.powf(p.cl_omega_exponent)
-                * t2.powf(CL_TAIL_THETA_POWER).sin()
-        } else {
-            0.0
-        };
+    let sine = L::branch(nose_first, || sin_theta1(alpha), || sin_theta2(alpha));
+    let cl_per_sine = L::select(nose_first, L::splat(CL_NOSE) * q_r_02, L::splat(CL_TAIL));
+    let cl_steady = L::branch(
+        nose_first.or(spinning.not()),
+        || L::splat(0.0),
+        || {
+            L::from_fn(|i| {
+                let (omega, alpha, q_r) = (omega.lane(i), alpha.lane(i), q_r.lane(i));
+                if alpha > FRAC_PI_2 && omega != 0.0 {
+                    let t2 = theta2(alpha);
+                    -CL_TAIL_OMEGA
+                        * omega
+                        * q_r.powf(p.cl_omega_exponent)
+                        * t2.powf(CL_TAIL_THETA_POWER).sin()
+                } else {
+                    0.0
+                }
+            })
+        },
+    );
+    let cm = L::branch(
+        nose_first,
+        || L::splat(CM_NOSE) * sin_2a * nose_re_factor() * L::splat(p.k_cm),
         // Exponent 0.5 of eq 10: a square root.
-        let cm = CM_TAIL * sin_2a * q_r.sqrt() * p.k_cm_tail;
-        (sin_theta2(alpha), CL_TAIL, spin_lift, cm)
-    };
+        || L::splat(CM_TAIL) * sin_2a * q_r.sqrt() * L::splat(p.k_cm_tail),
+    );
+    let k_cd = L::splat(p.k_cd);
+    let k_cl = L::splat(p.k_cl);
     CoefficientTerms {
-        cd_steady: (CD_BASE + omega_term) * p.k_cd,
-        cd_per_gauss: CD_BROADSIDE * q_r_02 * p.k_cd,
+        cd_steady: (L::splat(CD_BASE) + omega_term) * k_cd,
+        cd_per_gauss: L::splat(CD_BROADSIDE) * q_r_02 * k_cd,
         gauss,
-        cl_steady: cl_steady * p.k_cl,
-        cl_per_sine: cl_per_sine * p.k_cl,
+        cl_steady: cl_steady * k_cl,
+        cl_per_sine: cl_per_sine * k_cl,
         sine,
         cm,
     }

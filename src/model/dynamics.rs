@@ -3,19 +3,20 @@
 //!
 //! The state layout is [`super::state`]'s.
 
-use nalgebra::{Matrix3, Quaternion, Vector3};
+use nalgebra::Vector3;
 
 use super::coefficients::{
     paper_coefficient_terms, CoefficientModel, CoefficientParams, CoefficientTerms, Coefficients,
 };
 use super::entry::EntryBody;
-use super::kernels::atan2_upper;
-use super::state::{angular_velocity, rotation_matrix, velocity, State, POS, QUAT, VEL};
+use super::kernels::atan2_upper_lanes;
+use super::state::{rotation_matrix, velocity, State, OMEGA, POS, QUAT, STATE_LEN, VEL};
 use super::{
     AttackAngleConvention, BodyLength, LiftDirectionPastBroadside, ModelSwitches, OmegaMode,
     PressureCentreForces, ReferenceArea,
 };
 use crate::body::BodySpec;
+use crate::lanes::{LaneMask, Lanes, V3};
 
 /// Everything the right-hand side computes at one state, for outputs and checks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,19 +45,84 @@ pub struct Diagnostics {
 /// factors of the coefficient law that arrive last (see [`CoefficientTerms`]) are multiplied in
 /// last, so the right-hand side's acceleration waits two operations past them.
 #[derive(Debug, Clone, Copy)]
-struct ForceParts {
-    steady_n: Vector3<f64>,
-    gauss: f64,
-    per_gauss_n: Vector3<f64>,
-    sine: f64,
-    per_sine_n: Vector3<f64>,
+struct ForceParts<L> {
+    steady_n: V3<L>,
+    gauss: L,
+    per_gauss_n: V3<L>,
+    sine: L,
+    per_sine_n: V3<L>,
 }
 
-impl ForceParts {
+impl<L: Lanes> ForceParts<L> {
     #[inline(always)]
-    fn total_n(&self) -> Vector3<f64> {
-        self.steady_n + self.gauss * self.per_gauss_n + self.sine * self.per_sine_n
+    fn total_n(&self) -> V3<L> {
+        self.steady_n + self.per_gauss_n.scale(self.gauss) + self.per_sine_n.scale(self.sine)
     }
+}
+
+/// [`Diagnostics`] lane by lane, as the right-hand side computes them.
+#[derive(Debug, Clone, Copy)]
+struct Loads<L> {
+    attack_angle_rad: L,
+    speed_through_water_mps: L,
+    omega_param: L,
+    coefficients: CoefficientTerms<L>,
+    axis: V3<L>,
+    drag_n: V3<L>,
+    lift_n: V3<L>,
+    weight_buoyancy_n: V3<L>,
+    hydro_torque_nm: V3<L>,
+    buoyancy_torque_nm: V3<L>,
+}
+
+/// Body → earth rotation of the normalised quaternion of a state, by columns (the first is e):
+/// [`rotation_matrix`]'s entries, lane by lane.
+#[derive(Debug, Clone, Copy)]
+struct Rotation<L> {
+    cols: [V3<L>; 3],
+}
+
+impl<L: Lanes> Rotation<L> {
+    #[inline(always)]
+    fn of(y: &[L; STATE_LEN]) -> Self {
+        let (w, x, yq, z) = (y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
+        let n2 = w * w + x * x + yq * yq + z * z;
+        let s = L::splat(2.0) / n2;
+        let (xx, yy, zz) = (x * x * s, yq * yq * s, z * z * s);
+        let (xy, xz, yz) = (x * yq * s, x * z * s, yq * z * s);
+        let (wx, wy, wz) = (w * x * s, w * yq * s, w * z * s);
+        let one = L::splat(1.0);
+        Rotation {
+            cols: [
+                V3::new(one - yy - zz, xy + wz, xz - wy),
+                V3::new(xy - wz, one - xx - zz, yz + wx),
+                V3::new(xz + wy, yz - wx, one - xx - yy),
+            ],
+        }
+    }
+    /// R v (body → earth).
+    #[inline(always)]
+    fn apply(&self, v: V3<L>) -> V3<L> {
+        self.cols[0].scale(v.x) + self.cols[1].scale(v.y) + self.cols[2].scale(v.z)
+    }
+    /// Rᵀ v (earth → body).
+    #[inline(always)]
+    fn apply_transpose(&self, v: V3<L>) -> V3<L> {
+        V3::new(
+            self.cols[0].dot(v),
+            self.cols[1].dot(v),
+            self.cols[2].dot(v),
+        )
+    }
+}
+
+#[inline(always)]
+fn part<L: Lanes>(y: &[L; STATE_LEN], at: usize) -> V3<L> {
+    V3::new(y[at], y[at + 1], y[at + 2])
+}
+
+fn to_vector(v: V3<f64>) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
 }
 
 /// The model with every constant precomputed from a body and the switches.
@@ -221,50 +287,78 @@ impl Dynamics {
     /// Forces, torques and coefficients at a state.
     #[inline]
     pub fn diagnostics(&self, y: &State) -> Diagnostics {
-        self.loads(y, &rotation_matrix(y)).0
+        let l = self.loads(y, &Rotation::of(y)).0;
+        Diagnostics {
+            attack_angle_rad: l.attack_angle_rad,
+            speed_through_water_mps: l.speed_through_water_mps,
+            reynolds: l.speed_through_water_mps * self.reynolds_per_speed,
+            omega_param: l.omega_param,
+            coefficients: l.coefficients.coefficients(),
+            axis: to_vector(l.axis),
+            drag_n: to_vector(l.drag_n),
+            lift_n: to_vector(l.lift_n),
+            weight_buoyancy_n: to_vector(l.weight_buoyancy_n),
+            hydro_torque_nm: to_vector(l.hydro_torque_nm),
+            buoyancy_torque_nm: to_vector(l.buoyancy_torque_nm),
+        }
     }
 
-    /// The diagnostics and the net force in the form the right-hand side adds up.
+    /// The loads and the net force in the form the right-hand side adds up, lane by lane.
+    /// Model switches are the same for every lane (plain branches); what depends on the state
+    /// (no motion through the water, lift below its direction threshold, past broadside) is
+    /// taken per lane by masks, each lane getting the bits it gets alone.
     #[inline(always)]
-    fn loads(&self, y: &State, rot: &Matrix3<f64>) -> (Diagnostics, ForceParts) {
-        let e = rot.column(0).into_owned();
-        let omega = angular_velocity(y);
-        let v_r = self.water_velocity - velocity(y);
+    fn loads<L: Lanes>(&self, y: &[L; STATE_LEN], rot: &Rotation<L>) -> (Loads<L>, ForceParts<L>) {
+        let e = rot.cols[0];
+        let omega = part(y, OMEGA);
+        let water = V3::splat([
+            self.water_velocity.x,
+            self.water_velocity.y,
+            self.water_velocity.z,
+        ]);
+        let v_r = water - part(y, VEL);
         let speed = v_r.norm();
-        let weight_buoyancy_n = Vector3::new(0.0, 0.0, self.net_weight_n);
+        let zero_l = L::splat(0.0);
+        let weight_buoyancy_n = V3::new(zero_l, zero_l, L::splat(self.net_weight_n));
         // M_b = −σ e × (ρ Π g k) (eq 7).
         let buoyancy_torque_nm = if self.cm_cv_offset_m != 0.0 {
-            -self.cm_cv_offset_m * e.cross(&Vector3::new(0.0, 0.0, self.buoyancy_n))
+            e.cross(V3::new(zero_l, zero_l, L::splat(self.buoyancy_n)))
+                .scale(L::splat(-self.cm_cv_offset_m))
         } else {
-            Vector3::zeros()
+            V3::zeros()
         };
-        let zero = Vector3::zeros();
-        if !self.switches.hydrodynamic_forces || speed <= 0.0 {
-            let parts = ForceParts {
-                steady_n: weight_buoyancy_n,
-                gauss: 0.0,
-                per_gauss_n: zero,
-                sine: 0.0,
-                per_sine_n: zero,
-            };
-            let d = Diagnostics {
-                attack_angle_rad: 0.0,
+        let zero = V3::zeros();
+        let still = (
+            Loads {
+                attack_angle_rad: zero_l,
                 speed_through_water_mps: speed,
-                reynolds: speed * self.reynolds_per_speed,
-                omega_param: 0.0,
-                coefficients: Coefficients {
+                omega_param: zero_l,
+                coefficients: CoefficientTerms::constant(Coefficients {
                     cd: 0.0,
                     cl: 0.0,
                     cm: 0.0,
-                },
+                }),
                 axis: e,
                 drag_n: zero,
                 lift_n: zero,
                 weight_buoyancy_n,
                 hydro_torque_nm: zero,
                 buoyancy_torque_nm,
-            };
-            return (d, parts);
+            },
+            ForceParts {
+                steady_n: weight_buoyancy_n,
+                gauss: zero_l,
+                per_gauss_n: zero,
+                sine: zero_l,
+                per_sine_n: zero,
+            },
+        );
+        if !self.switches.hydrodynamic_forces {
+            return still;
+        }
+        let moving = speed.gt(zero_l);
+        if !moving.any() {
+            return still;
         }
         // α from the motion through the water w = u − V_w and the body axis scaled by |q|²
         // (no division, no normalisation: atan2 is scale-free), so that the chain
@@ -275,34 +369,39 @@ impl Dynamics {
         let motion = -v_r;
         let (qw, qx, qy, qz) = (y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
         let q_norm2 = qw * qw + qx * qx + qy * qy + qz * qz;
-        let axis_scaled = Vector3::new(
+        let two = L::splat(2.0);
+        let axis_scaled = V3::new(
             qw * qw + qx * qx - qy * qy - qz * qz,
-            2.0 * (qx * qy + qw * qz),
-            2.0 * (qx * qz - qw * qy),
+            two * (qx * qy + qw * qz),
+            two * (qx * qz - qw * qy),
         );
-        let cross_scaled = motion.cross(&axis_scaled);
-        let dot_scaled = motion.dot(&axis_scaled);
+        let cross_scaled = motion.cross(axis_scaled);
+        let dot_scaled = motion.dot(axis_scaled);
         let cross_sq_scaled = cross_scaled.norm_squared();
         let cross_norm_scaled = cross_sq_scaled.sqrt();
-        let alpha_geom = atan2_upper(cross_norm_scaled, cross_sq_scaled, dot_scaled);
+        let alpha_geom = atan2_upper_lanes(cross_norm_scaled, cross_sq_scaled, dot_scaled);
         // û (direction of the body's motion through the water), cos α, û × e and sin α, off
         // that chain.
-        let inv_speed = 1.0 / speed;
-        let u_hat = motion * inv_speed;
+        let inv_speed = L::splat(1.0) / speed;
+        let u_hat = motion.scale(inv_speed);
         let inv_scale = inv_speed / q_norm2;
         let cos_a = (dot_scaled * inv_scale).clamp(-1.0, 1.0);
-        let cross = cross_scaled * inv_scale;
+        let cross = cross_scaled.scale(inv_scale);
         let sin_a = cross_norm_scaled * inv_scale;
         // (α, cos α) of the coefficient law (A1); sin α is the same for both conventions.
         let (alpha, cos_alpha) = match self.switches.attack_angle_convention {
             AttackAngleConvention::NoseFirstZero => (alpha_geom, cos_a),
-            AttackAngleConvention::FlowDirection => (std::f64::consts::PI - alpha_geom, -cos_a),
+            AttackAngleConvention::FlowDirection => {
+                (L::splat(std::f64::consts::PI) - alpha_geom, -cos_a)
+            }
         };
-        let q_r = speed * self.reynolds_ratio_per_speed;
+        let q_r = speed * L::splat(self.reynolds_ratio_per_speed);
         let omega_param = match self.switches.omega_mode {
             OmegaMode::Spin => omega.x,
             OmegaMode::TurnRate => omega.norm(),
-            OmegaMode::TurnRateNondimensional => omega.norm() * self.body_length_m / speed,
+            OmegaMode::TurnRateNondimensional => {
+                omega.norm() * L::splat(self.body_length_m) / speed
+            }
         };
         let c = match self.switches.coefficients {
             CoefficientModel::Paper => paper_coefficient_terms(
@@ -319,37 +418,39 @@ impl Dynamics {
         };
         // Partial immersion (issue 9 knob): hydrodynamic loads grow with the wetted depth.
         let wetted = if self.immersion_length_m > 0.0 {
-            (-y[POS + 2] / self.immersion_length_m).clamp(0.0, 1.0)
+            (-y[POS + 2] / L::splat(self.immersion_length_m)).clamp(0.0, 1.0)
         } else {
-            1.0
+            L::splat(1.0)
         };
         // ½ρAU.
-        let dyn_pressure_area = wetted * self.half_rho_area * speed;
+        let dyn_pressure_area = wetted * L::splat(self.half_rho_area) * speed;
         // F_d = ½ ρ C_d A U V_r: along V_r, against the motion.
-        let drag_steady_n = (dyn_pressure_area * c.cd_steady) * v_r;
-        let drag_per_gauss_n = (dyn_pressure_area * c.cd_per_gauss) * v_r;
-        let (lift_steady_n, lift_per_sine_n, hydro_torque_nm) =
-            if sin_a < self.switches.lift_direction_threshold {
-                (zero, zero, zero)
+        let drag_steady_n = v_r.scale(dyn_pressure_area * c.cd_steady);
+        let drag_per_gauss_n = v_r.scale(dyn_pressure_area * c.cd_per_gauss);
+        let lifting = sin_a.ge(L::splat(self.switches.lift_direction_threshold));
+        let q_dyn = dyn_pressure_area * speed; // ½ρAU²
+        let inv_sin_a = L::splat(1.0) / sin_a;
+        // n_l: component of e perpendicular to û, on the nose side (A2: on the leading end's
+        // side past broadside, if so switched).
+        let n_l = || {
+            let nose_side = if self.lift_to_leading_end {
+                L::select(cos_a.lt(zero_l), -inv_sin_a, inv_sin_a)
             } else {
-                let inv_sin_a = 1.0 / sin_a;
-                // n_l: component of e perpendicular to û, on the nose side (A2: on the leading
-                // end's side past broadside, if so switched).
-                let nose_side = if self.lift_to_leading_end && cos_a < 0.0 {
-                    -inv_sin_a
-                } else {
-                    inv_sin_a
-                };
-                let n_l = (e - cos_a * u_hat) * nose_side;
-                // n_m = unit(û × e): positive C_m turns e away from û (broadside-stable, s_M = +1).
-                let n_m = cross * inv_sin_a;
-                let q_dyn = dyn_pressure_area * speed; // ½ρAU²
-                (
-                    (q_dyn * c.cl_steady) * n_l,
-                    (q_dyn * c.cl_per_sine) * n_l,
-                    self.torque_sign * q_dyn * c.cm * self.torque_arm_m * n_m,
-                )
+                inv_sin_a
             };
+            (e - u_hat.scale(cos_a)).scale(nose_side)
+        };
+        let lift_steady_n = V3::branch(lifting, || n_l().scale(q_dyn * c.cl_steady), || zero);
+        let lift_per_sine_n = V3::branch(lifting, || n_l().scale(q_dyn * c.cl_per_sine), || zero);
+        // n_m = unit(û × e): positive C_m turns e away from û (broadside-stable, s_M = +1).
+        let hydro_torque_nm = V3::branch(
+            lifting,
+            || {
+                let n_m = cross.scale(inv_sin_a);
+                n_m.scale(L::splat(self.torque_sign) * q_dyn * c.cm * L::splat(self.torque_arm_m))
+            },
+            || zero,
+        );
         let parts = ForceParts {
             steady_n: weight_buoyancy_n + drag_steady_n + lift_steady_n,
             gauss: c.gauss,
@@ -357,26 +458,25 @@ impl Dynamics {
             sine: c.sine,
             per_sine_n: lift_per_sine_n,
         };
-        let drag_n = drag_steady_n + c.gauss * drag_per_gauss_n;
-        let lift_n = lift_steady_n + c.sine * lift_per_sine_n;
+        let drag_n = drag_steady_n + drag_per_gauss_n.scale(c.gauss);
+        let lift_n = lift_steady_n + lift_per_sine_n.scale(c.sine);
         let mut hydro_torque_nm = hydro_torque_nm;
         // A22: the lift (and drag) acting x_cp aft of o_m: torque (−x_cp e) × F.
         if let Some((x_cp, with_drag)) = self.pressure_centre {
             let force = if with_drag { lift_n + drag_n } else { lift_n };
-            hydro_torque_nm += (-x_cp * e).cross(&force);
+            hydro_torque_nm = hydro_torque_nm + e.scale(L::splat(-x_cp)).cross(force);
         }
         // A22: pitch damping −C_mq ½ρUAL² ω⊥ (ω⊥ = ω_E − (ω_E·e)e; the spin is not damped).
         if let Some(per_speed) = self.pitch_damping {
-            let omega_e = rot * omega;
-            let across = omega_e - omega_e.dot(&e) * e;
-            hydro_torque_nm -= (wetted * per_speed * speed) * across;
+            let omega_e = rot.apply(omega);
+            let across = omega_e - e.scale(omega_e.dot(e));
+            hydro_torque_nm = hydro_torque_nm - across.scale(wetted * L::splat(per_speed) * speed);
         }
-        let d = Diagnostics {
+        let loads = Loads {
             attack_angle_rad: alpha_geom,
             speed_through_water_mps: speed,
-            reynolds: speed * self.reynolds_per_speed,
             omega_param,
-            coefficients: c.coefficients(),
+            coefficients: c,
             axis: e,
             drag_n,
             lift_n,
@@ -384,56 +484,108 @@ impl Dynamics {
             hydro_torque_nm,
             buoyancy_torque_nm,
         };
-        (d, parts)
+        if moving.all() {
+            return (loads, parts);
+        }
+        // A lane at rest in the water takes the still loads.
+        let pick = |a: V3<L>, b: V3<L>| V3::select(moving, a, b);
+        let pl = |a: L, b: L| L::select(moving, a, b);
+        let (sl, sp) = still;
+        let c0 = &sl.coefficients;
+        (
+            Loads {
+                attack_angle_rad: pl(loads.attack_angle_rad, sl.attack_angle_rad),
+                speed_through_water_mps: speed,
+                omega_param: pl(loads.omega_param, sl.omega_param),
+                coefficients: CoefficientTerms {
+                    cd_steady: pl(c.cd_steady, c0.cd_steady),
+                    cd_per_gauss: pl(c.cd_per_gauss, c0.cd_per_gauss),
+                    gauss: pl(c.gauss, c0.gauss),
+                    cl_steady: pl(c.cl_steady, c0.cl_steady),
+                    cl_per_sine: pl(c.cl_per_sine, c0.cl_per_sine),
+                    sine: pl(c.sine, c0.sine),
+                    cm: pl(c.cm, c0.cm),
+                },
+                axis: e,
+                drag_n: pick(loads.drag_n, sl.drag_n),
+                lift_n: pick(loads.lift_n, sl.lift_n),
+                weight_buoyancy_n,
+                hydro_torque_nm: pick(loads.hydro_torque_nm, sl.hydro_torque_nm),
+                buoyancy_torque_nm,
+            },
+            ForceParts {
+                steady_n: pick(parts.steady_n, sp.steady_n),
+                gauss: pl(parts.gauss, sp.gauss),
+                per_gauss_n: pick(parts.per_gauss_n, sp.per_gauss_n),
+                sine: pl(parts.sine, sp.sine),
+                per_sine_n: pick(parts.per_sine_n, sp.per_sine_n),
+            },
+        )
     }
 
     /// dy/dt at state y (the model is autonomous).
     #[inline]
     pub fn rhs(&self, y: &State) -> State {
-        let rot = rotation_matrix(y);
+        self.rhs_lanes(y)
+    }
+
+    /// dy/dt for each lane's state (component-major: `y[i]` holds component i of every lane).
+    /// One lane (`f64`) is [`Self::rhs`]; every lane of a wider type gets exactly its bits.
+    #[inline(always)]
+    pub fn rhs_lanes<L: Lanes>(&self, y: &[L; STATE_LEN]) -> [L; STATE_LEN] {
+        let rot = Rotation::of(y);
         let (d, parts) = self.loads(y, &rot);
-        let q = Quaternion::new(y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
-        let omega = angular_velocity(y);
+        let omega = part(y, OMEGA);
+        let inv_mass = L::splat(self.inv_mass_kg);
         // With added mass the body-frame Kirchhoff equations hold: M (du_b/dt) + ω × (M u_b) = F_b,
         // with M = diag(m + m_a1, m + m_a2, m + m_a2), and the Munk moment −u_b × (M u_b) joins
         // the torque. Without it (D0) this is m du/dt = F exactly.
         let (accel, munk_b) = match self.added_mass {
             // The coefficient law's two late factors times force/m, added last.
             None => (
-                parts.steady_n * self.inv_mass_kg
-                    + parts.gauss * (parts.per_gauss_n * self.inv_mass_kg)
-                    + parts.sine * (parts.per_sine_n * self.inv_mass_kg),
+                parts.steady_n.scale(inv_mass)
+                    + parts.per_gauss_n.scale(inv_mass).scale(parts.gauss)
+                    + parts.per_sine_n.scale(inv_mass).scale(parts.sine),
                 None,
             ),
             Some((ma1, ma2)) => {
-                let u_b = rot.tr_mul(&(velocity(y) - self.water_velocity));
-                let f_b = rot.tr_mul(&parts.total_n());
+                let water = V3::splat([
+                    self.water_velocity.x,
+                    self.water_velocity.y,
+                    self.water_velocity.z,
+                ]);
+                let u_b = rot.apply_transpose(part(y, VEL) - water);
+                let f_b = rot.apply_transpose(parts.total_n());
                 let m_diag =
-                    Vector3::new(self.mass_kg + ma1, self.mass_kg + ma2, self.mass_kg + ma2);
-                let mu = m_diag.component_mul(&u_b);
-                let du_b = (f_b - omega.cross(&mu)).component_div(&m_diag);
-                (rot * (du_b + omega.cross(&u_b)), Some(-u_b.cross(&mu)))
+                    V3::splat([self.mass_kg + ma1, self.mass_kg + ma2, self.mass_kg + ma2]);
+                let mu = V3::new(m_diag.x * u_b.x, m_diag.y * u_b.y, m_diag.z * u_b.z);
+                let rhs_b = f_b - omega.cross(mu);
+                let du_b = V3::new(rhs_b.x / m_diag.x, rhs_b.y / m_diag.y, rhs_b.z / m_diag.z);
+                (rot.apply(du_b + omega.cross(u_b)), Some(-(u_b.cross(mu))))
             }
         };
-        // dq/dt = ½ q ⊗ (0, ω).
-        let dq = q * Quaternion::from_parts(0.0, omega) * 0.5;
+        // dq/dt = ½ q ⊗ (0, ω): (−q_v·ω, q_w ω + q_v × ω) / 2.
+        let (qw, qv) = (y[QUAT], part(y, QUAT + 1));
+        let half = L::splat(0.5);
+        let dq_w = -qv.dot(omega) * half;
+        let dq_v = (omega.scale(qw) + qv.cross(omega)).scale(half);
         // Torque in body components, then J dω/dt = τ − ω × (Jω).
         let torque_e = d.hydro_torque_nm + d.buoyancy_torque_nm;
         let torque_b = match munk_b {
-            None => rot.tr_mul(&torque_e),
-            Some(munk) => rot.tr_mul(&torque_e) + munk,
+            None => rot.apply_transpose(torque_e),
+            Some(munk) => rot.apply_transpose(torque_e) + munk,
         };
         let gyro = if self.switches.gyroscopic_term {
-            let jw = Vector3::new(self.j1 * omega.x, self.j2 * omega.y, self.j2 * omega.z);
-            omega.cross(&jw)
+            let jw = V3::new(
+                L::splat(self.j1) * omega.x,
+                L::splat(self.j2) * omega.y,
+                L::splat(self.j2) * omega.z,
+            );
+            omega.cross(jw)
         } else {
-            Vector3::zeros()
+            V3::zeros()
         };
-        let dw = Vector3::new(
-            (torque_b.x - gyro.x) * self.inv_j1,
-            (torque_b.y - gyro.y) * self.inv_j2,
-            (torque_b.z - gyro.z) * self.inv_j2,
-        );
+        let (inv_j1, inv_j2) = (L::splat(self.inv_j1), L::splat(self.inv_j2));
         [
             y[VEL],
             y[VEL + 1],
@@ -441,13 +593,13 @@ impl Dynamics {
             accel.x,
             accel.y,
             accel.z,
-            dq.w,
-            dq.i,
-            dq.j,
-            dq.k,
-            dw.x,
-            dw.y,
-            dw.z,
+            dq_w,
+            dq_v.x,
+            dq_v.y,
+            dq_v.z,
+            (torque_b.x - gyro.x) * inv_j1,
+            (torque_b.y - gyro.y) * inv_j2,
+            (torque_b.z - gyro.z) * inv_j2,
         ]
     }
 }

@@ -3,8 +3,8 @@
 
 use super::*;
 use crate::fixtures;
-use crate::model::state::{make_state, STATE_LEN};
-use nalgebra::UnitQuaternion;
+use crate::model::state::make_state;
+use nalgebra::{Quaternion, UnitQuaternion};
 
 /// States over every attack angle, either side of broadside, spinning or not.
 fn states() -> Vec<State> {

@@ -28,6 +28,8 @@
 //! the double nearest 1.8, which is not 9/5; the kernels follow the paper's exponents.) The
 //! unit tests hold them to `powf`, `sin` and `atan2`.
 
+use crate::lanes::{LaneMask, Lanes};
+
 include!("kernel_tables.rs");
 
 const EXPONENT_BIAS: i64 = 1023;
@@ -52,17 +54,33 @@ impl<const N: usize, const DEN: usize> RationalPower<N, DEN> {
     /// `powf` (in the law: only x = 0, nose-first or exactly broadside).
     #[inline(always)]
     pub fn pow(&self, x: f64) -> f64 {
+        self.pow_lanes(x)
+    }
+
+    /// [`Self::pow`] lane by lane: the exponent split and the table lookups per lane (exact
+    /// integer work), the polynomial on all lanes at once, `powf` for the lanes it is for.
+    #[inline(always)]
+    pub fn pow_lanes<L: Lanes>(&self, x: L) -> L {
         // x = m · 2^e with m ∈ [1, 2); numerator · e = DEN · k + j, so
         // x^(numerator/DEN) = m^(numerator/DEN) · 2^(j/DEN) · 2^k.
-        let bits = x.to_bits();
-        let e = (bits >> MANTISSA_BITS) as i64 - EXPONENT_BIAS;
-        let n = self.numerator * e;
-        let (k, j) = (n.div_euclid(DEN as i64), n.rem_euclid(DEN as i64) as usize);
-        if !((f64::MIN_POSITIVE..=f64::MAX).contains(&x) && SCALE_EXPONENTS.contains(&k)) {
-            return x.powf(self.numerator as f64 / DEN as f64);
-        }
-        let m = f64::from_bits((bits & MANTISSA_MASK) | ONE_BITS);
-        estrin(&self.mantissa_poly, m - 1.5) * self.two_to_fraction[j] * two_to(k)
+        let split = |x: f64| {
+            let bits = x.to_bits();
+            let e = (bits >> MANTISSA_BITS) as i64 - EXPONENT_BIAS;
+            let n = self.numerator * e;
+            let (k, j) = (n.div_euclid(DEN as i64), n.rem_euclid(DEN as i64) as usize);
+            let fast = (f64::MIN_POSITIVE..=f64::MAX).contains(&x) && SCALE_EXPONENTS.contains(&k);
+            (bits, k, j, fast)
+        };
+        let fast = L::Mask::from_fn(|i| split(x.lane(i)).3);
+        let m = L::from_fn(|i| f64::from_bits((split(x.lane(i)).0 & MANTISSA_MASK) | ONE_BITS));
+        let fraction = L::from_fn(|i| self.two_to_fraction[split(x.lane(i)).2]);
+        let scale = L::from_fn(|i| two_to(split(x.lane(i)).1));
+        let exponent = self.numerator as f64 / DEN as f64;
+        L::branch(
+            fast,
+            || estrin(&self.mantissa_poly.map(L::splat), m - L::splat(1.5)) * fraction * scale,
+            || x.map(|x| x.powf(exponent)),
+        )
     }
 }
 
@@ -70,12 +88,24 @@ impl<const N: usize, const DEN: usize> RationalPower<N, DEN> {
 /// sin(πv) = sin(π(1 − v)) fold y onto v ∈ [0, 1/2] without rounding (both differences are exact).
 #[inline(always)]
 pub fn sin_pi(y: f64) -> f64 {
-    if !(0.0..=2.0).contains(&y) {
-        return (std::f64::consts::PI * y).sin();
-    }
-    let (y1, sign) = if y > 1.0 { (y - 1.0, -1.0) } else { (y, 1.0) };
-    let v = if y1 > 0.5 { 1.0 - y1 } else { y1 };
-    sign * v * estrin(&SIN_PI_OVER_V, v * v)
+    sin_pi_lanes(y)
+}
+
+/// [`sin_pi`] lane by lane.
+#[inline(always)]
+pub fn sin_pi_lanes<L: Lanes>(y: L) -> L {
+    let in_range = y.ge(L::splat(0.0)).and(y.le(L::splat(2.0)));
+    L::branch(
+        in_range,
+        || {
+            let past_one = y.gt(L::splat(1.0));
+            let y1 = L::select(past_one, y - L::splat(1.0), y);
+            let sign = L::select(past_one, L::splat(-1.0), L::splat(1.0));
+            let v = L::select(y1.gt(L::splat(0.5)), L::splat(1.0) - y1, y1);
+            sign * v * estrin(&SIN_PI_OVER_V.map(L::splat), v * v)
+        },
+        || y.map(|y| (std::f64::consts::PI * y).sin()),
+    )
 }
 
 /// atan2(y, x) ∈ [0, π] for y ≥ 0, given y² as well (the caller has it: y is a norm).
@@ -84,22 +114,33 @@ pub fn sin_pi(y: f64) -> f64 {
 /// Both zero, subnormal or non-finite squares go to `atan2`.
 #[inline(always)]
 pub fn atan2_upper(y: f64, y_sq: f64, x: f64) -> f64 {
+    atan2_upper_lanes(y, y_sq, x)
+}
+
+/// [`atan2_upper`] lane by lane.
+#[inline(always)]
+pub fn atan2_upper_lanes<L: Lanes>(y: L, y_sq: L, x: L) -> L {
     let ax = x.abs();
     let x_sq = x * x;
-    let steep = y > ax;
-    let (num, den) = if steep { (x_sq, y_sq) } else { (y_sq, x_sq) };
-    if !(f64::MIN_POSITIVE..=f64::MAX).contains(&den) {
-        return y.atan2(x);
-    }
-    let w = num / den;
-    let z = if steep { ax / y } else { y / ax };
-    let base = z * estrin(&ATAN_OVER_Z, w - 0.5);
-    match (steep, x >= 0.0) {
-        (false, true) => base,
-        (false, false) => std::f64::consts::PI - base,
-        (true, true) => std::f64::consts::FRAC_PI_2 - base,
-        (true, false) => std::f64::consts::FRAC_PI_2 + base,
-    }
+    let steep = y.gt(ax);
+    let (num, den) = (L::select(steep, x_sq, y_sq), L::select(steep, y_sq, x_sq));
+    let den_normal = den
+        .ge(L::splat(f64::MIN_POSITIVE))
+        .and(den.le(L::splat(f64::MAX)));
+    L::branch(
+        den_normal,
+        || {
+            let w = num / den;
+            let z = L::select(steep, ax / y, y / ax);
+            let base = z * estrin(&ATAN_OVER_Z.map(L::splat), w - L::splat(0.5));
+            let forward = x.ge(L::splat(0.0));
+            let shallow = L::select(forward, base, L::splat(std::f64::consts::PI) - base);
+            let half_pi = L::splat(std::f64::consts::FRAC_PI_2);
+            let steep_angle = L::select(forward, half_pi - base, half_pi + base);
+            L::select(steep, steep_angle, shallow)
+        },
+        || L::from_fn(|i| y.lane(i).atan2(x.lane(i))),
+    )
 }
 
 /// Bits of the mantissa that pick a piece of a [`PiecewiseSine`] within its binade (8 pieces).
@@ -122,22 +163,101 @@ pub struct PiecewiseSine<const N: usize, const PIECES: usize> {
 impl<const N: usize, const PIECES: usize> PiecewiseSine<N, PIECES> {
     #[inline(always)]
     pub fn eval(&self, x: f64) -> Option<f64> {
+        let (value, covered) = self.eval_lanes(x);
+        covered.then_some(value)
+    }
+
+    /// [`Self::eval`] lane by lane: the value, and the mask of lanes the pieces cover (the
+    /// others' values are meaningless). Each lane gathers its own piece's coefficients.
+    #[inline(always)]
+    pub fn eval_lanes<L: Lanes>(&self, x: L) -> (L, L::Mask) {
         let low_bits = ((self.low_binade + EXPONENT_BIAS) as u64) << MANTISSA_BITS;
         // The table has a piece for every 2^PIECE_BITS-th of each binade from 2^low to 1, so one
         // unsigned comparison rejects x < 2^low, x ≥ 1, negatives and NaN.
-        let piece = (x.to_bits().wrapping_sub(low_bits) >> PIECE_SHIFT) as usize;
-        if piece >= PIECES {
-            return None;
-        }
+        let piece = |x: f64| (x.to_bits().wrapping_sub(low_bits) >> PIECE_SHIFT) as usize;
+        let covered = L::Mask::from_fn(|i| piece(x.lane(i)) < PIECES);
+        // An uncovered lane reads piece 0 (its value is discarded).
+        let piece_of = |i: usize| {
+            let p = piece(x.lane(i));
+            if p < PIECES {
+                p
+            } else {
+                0
+            }
+        };
+        let coefficients: [L; N] =
+            std::array::from_fn(|c| L::from_fn(|i| self.pieces[piece_of(i)][c]));
         // The centre keeps x's sign, exponent and top PIECE_BITS mantissa bits and sets the next
         // one; x − centre is exact (both lie in one binade).
         let keep = !((1u64 << PIECE_SHIFT) - 1);
-        let centre = f64::from_bits((x.to_bits() & keep) | (1u64 << (PIECE_SHIFT - 1)));
-        Some(estrin(&self.pieces[piece], x - centre))
+        let centre = L::from_fn(|i| {
+            f64::from_bits((x.lane(i).to_bits() & keep) | (1u64 << (PIECE_SHIFT - 1)))
+        });
+        (estrin(&coefficients, x - centre), covered)
     }
 }
 
-/// 2^k for k in `SCALE_EXPONENTS`.
+/// 1/i! for i = 0..=13: e^r = Σ r^i/i! on |r| ≤ ln 2 / 2, where the first term left out,
+/// r^14/14!, is below 5 × 10⁻¹⁸ (a fortieth of 2⁻⁵²).
+const EXP_TAYLOR: [f64; 14] = [
+    1.0,
+    1.0,
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40320.0,
+    1.0 / 362880.0,
+    1.0 / 3628800.0,
+    1.0 / 39916800.0,
+    1.0 / 479001600.0,
+    1.0 / 6227020800.0,
+];
+/// ln 2 in two parts (Cody & Waite): the high part has 32 significant bits, so k · it is exact
+/// for every |k| < 2^20, and r = x − k ln 2 loses nothing to cancellation.
+const LN_2_HI: f64 = 0.693_147_180_369_123_816_49;
+const LN_2_LO: f64 = 1.908_214_929_270_587_7e-10;
+/// 1.5 · 2^52: adding it rounds a double of magnitude < 2^51 to an integer (to nearest, ties to
+/// even) held in the sum's low mantissa bits.
+const ROUND_TO_INTEGER: f64 = 6_755_399_441_055_744.0;
+/// |x| up to which e^x is normal and finite with room for k's rounding; beyond, NaN and ±∞ go to
+/// libm's `exp`.
+const EXP_FAST_LIMIT: f64 = 700.0;
+
+/// e^x: x = k ln 2 + r with |r| ≤ ln 2 / 2, e^r by its Taylor polynomial in Estrin's scheme,
+/// and 2^k from the bits. No table: every lane does the same arithmetic, nothing is gathered.
+/// Within 2 × 2⁻⁵² of the exact value on |x| ≤ 700 (the unit tests hold it to libm's `exp`);
+/// |x| > 700, ∞ and NaN go to `exp`.
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    exp_lanes(x)
+}
+
+/// [`exp`] lane by lane.
+#[inline(always)]
+pub fn exp_lanes<L: Lanes>(x: L) -> L {
+    let in_range = x.abs().le(L::splat(EXP_FAST_LIMIT));
+    L::branch(
+        in_range,
+        || {
+            let shifted = x * L::splat(std::f64::consts::LOG2_E) + L::splat(ROUND_TO_INTEGER);
+            let k = shifted - L::splat(ROUND_TO_INTEGER);
+            let r = (x - k * L::splat(LN_2_HI)) - k * L::splat(LN_2_LO);
+            // k sits in the low bits of `shifted` (two's complement): 2^k = (k + bias) << 52.
+            let scale = L::from_fn(|i| {
+                f64::from_bits(
+                    (shifted.lane(i).to_bits().wrapping_add(EXPONENT_BIAS as u64)) << MANTISSA_BITS,
+                )
+            });
+            estrin(&EXP_TAYLOR.map(L::splat), r) * scale
+        },
+        || x.map(f64::exp),
+    )
+}
+
+/// 2^k for k in `SCALE_EXPONENTS` (other k give some finite double, never read).
 #[inline(always)]
 fn two_to(k: i64) -> f64 {
     f64::from_bits(((k + EXPONENT_BIAS) as u64) << MANTISSA_BITS)
@@ -146,7 +266,7 @@ fn two_to(k: i64) -> f64 {
 /// Σ c_i t^i by Estrin's scheme: pairs c_2i + c_2i+1 t, then pairs of those in t², and so on.
 /// The loops have constant trip counts and unroll into a tree of depth ⌈log₂ N⌉.
 #[inline(always)]
-fn estrin<const N: usize>(c: &[f64; N], t: f64) -> f64 {
+fn estrin<L: Lanes, const N: usize>(c: &[L; N], t: L) -> L {
     let mut a = *c;
     let mut len = N;
     let mut power = t;
@@ -159,7 +279,7 @@ fn estrin<const N: usize>(c: &[f64; N], t: f64) -> f64 {
             a[half] = a[len - 1];
         }
         len = half + len % 2;
-        power *= power;
+        power = power * power;
     }
     a[0]
 }
@@ -192,6 +312,108 @@ mod tests {
     const ROUNDING_1_8: f64 = 4.440892098500626e-17;
     const ROUNDING_0_7: f64 = 4.440892098500626e-17;
     const ROUNDING_0_2: f64 = 1.1102230246251565e-17;
+
+    #[test]
+    fn exp_agrees_with_libm_and_its_stated_accuracy() {
+        // Against libm (within 1 of exact) over the whole fast range, densely where the law
+        // evaluates it (the broadside Gaussian: −2 (α − π/2)² ∈ [−π²/2, 0]).
+        let mut worst = 0.0f64;
+        let n = 200_000;
+        for i in 0..=n {
+            for x in [
+                -700.0 + 1400.0 * i as f64 / n as f64,
+                -std::f64::consts::PI * std::f64::consts::PI / 2.0 * i as f64 / n as f64,
+                1e-3 * (i as f64 / n as f64 - 0.5),
+            ] {
+                worst = worst.max(rel_eps(exp(x), x.exp()));
+            }
+        }
+        assert!(worst <= 3.0, "worst {worst} × 2⁻⁵² against libm");
+        // Exact values: e^0 = 1, and e^(k ln 2) = 2^k to within the reduction's rounding.
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(-0.0), 1.0);
+        for k in [-1000, -600, -1, 1, 10, 700] {
+            let x = k as f64 * std::f64::consts::LN_2;
+            if x.abs() <= 700.0 {
+                assert!(rel_eps(exp(x), 2f64.powi(k)) <= 3.0 + x.abs(), "k = {k}");
+            }
+        }
+        // Outside the fast range: libm's bits.
+        for x in [-745.0, -700.5, 709.0, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(exp(x).to_bits(), x.exp().to_bits(), "x = {x}");
+        }
+        assert!(exp(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn four_lanes_give_each_lane_its_scalar_bits_whatever_its_lane_mates() {
+        use crate::lanes::F64x4;
+        // Inputs of every kind next to each other: fast paths, fallbacks (0, subnormal, out of
+        // range, ∞, NaN), either branch of each fold.
+        let inputs: Vec<f64> = [
+            0.0,
+            -0.0,
+            1e-310,
+            1e-200,
+            1e-6,
+            0.001,
+            0.3,
+            0.5,
+            0.7,
+            0.999,
+            1.0,
+            1.2,
+            1.7,
+            2.0,
+            2.5,
+            55.0,
+            1e6,
+            1e300,
+            -0.4,
+            -3.0,
+            -700.0,
+            -745.0,
+            709.0,
+            f64::INFINITY,
+            f64::NAN,
+        ]
+        .into_iter()
+        .chain((0..200).map(|i| (i as f64 * 0.618_033_988_75).fract() * 2.2 - 0.1))
+        .collect();
+        let n = inputs.len();
+        for offset in 0..n {
+            let at = |l: usize| inputs[(offset + l * 7) % n];
+            let x = F64x4(std::array::from_fn(at));
+            let y = F64x4(std::array::from_fn(|l| at(l).abs()));
+            let lanes: [(&str, F64x4, fn(f64) -> f64); 6] = [
+                ("x^0.2", POW_0_2.pow_lanes(y), |v| POW_0_2.pow(v.abs())),
+                ("x^1.8", POW_1_8.pow_lanes(y), |v| POW_1_8.pow(v.abs())),
+                ("x^0.7", POW_0_7.pow_lanes(y), |v| POW_0_7.pow(v.abs())),
+                ("sin πy", sin_pi_lanes(x), sin_pi),
+                ("exp", exp_lanes(-x), |v| exp(-v)),
+                ("atan2", atan2_upper_lanes(y, y * y, x), |v| {
+                    atan2_upper(v.abs(), v * v, v)
+                }),
+            ];
+            for (what, got, scalar) in lanes {
+                for l in 0..4 {
+                    assert_eq!(
+                        got.0[l].to_bits(),
+                        scalar(at(l)).to_bits(),
+                        "{what} at {}",
+                        at(l)
+                    );
+                }
+            }
+            let (value, covered) = SIN_PI_POW_1_8.eval_lanes(y);
+            for l in 0..4 {
+                match SIN_PI_POW_1_8.eval(at(l).abs()) {
+                    Some(v) => assert!(covered.0[l] && value.0[l].to_bits() == v.to_bits()),
+                    None => assert!(!covered.0[l]),
+                }
+            }
+        }
+    }
 
     #[test]
     fn estrin_sums_every_coefficient_once() {

@@ -1,0 +1,612 @@
+//! Ensemble lanes: the right-hand side and the stepper's arithmetic written once over a lane type,
+//! so that one member (`f64`) and four members at once ([`F64x4`]) run the same IEEE operations
+//! in the same order, lane by lane.
+//!
+//! Why this way rather than a SIMD crate: the lane type is a plain `[f64; 4]` whose operations
+//! are written element by element. Compiled inside a `#[target_feature(enable = "avx2")]` entry
+//! point ([`Avx2`]), LLVM turns each into one 256-bit instruction (`vaddpd`, `vmulpd`,
+//! `vdivpd`, `vsqrtpd`, `vcmppd`, `vblendvpd`), all correctly rounded exactly like their scalar
+//! forms; without it the same source still runs (two SSE2 instructions per operation, or
+//! scalar code). Rust never contracts a multiply and an add into an FMA, and the AVX2 entry
+//! points do not enable FMA, so no result depends on the CPU. `wide` picks its instructions by
+//! compile-time target features (a build for the baseline x86-64 CPU would never use AVX2), and
+//! `pulp` dispatches at run time too but brings its own type and operation set for what is here
+//! about forty lines; `std::arch` intrinsics would add `unsafe` to every operation for the same
+//! instructions.
+//!
+//! Per-lane work that SIMD has no instruction for (the kernels' table lookups, libm's `exp` and
+//! the rare fallbacks) goes through [`Lanes::from_fn`] and [`Lanes::lane`], which is exact.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+use serde::{Deserialize, Serialize};
+
+/// Number of members a lane register holds on AVX2 (four f64 in 256 bits).
+pub const AVX2_WIDTH: usize = 4;
+
+/// A mask of lanes (`bool` for one lane).
+pub trait LaneMask: Copy {
+    fn from_fn(f: impl FnMut(usize) -> bool) -> Self;
+    fn lane(self, i: usize) -> bool;
+    fn all(self) -> bool;
+    fn any(self) -> bool;
+    fn and(self, o: Self) -> Self;
+    fn or(self, o: Self) -> Self;
+    fn not(self) -> Self;
+}
+
+/// `WIDTH` members' values of one quantity. Every operation is the scalar IEEE operation applied
+/// to each lane, so generic code gives each lane exactly the bits it gives a lone `f64`.
+pub trait Lanes:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    type Mask: LaneMask;
+    const WIDTH: usize;
+    fn splat(x: f64) -> Self;
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    fn lane(self, i: usize) -> f64;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    /// `f64::max` per lane (a NaN loses to a number).
+    fn max(self, o: Self) -> Self;
+    /// `f64::min` per lane.
+    fn min(self, o: Self) -> Self;
+    fn lt(self, o: Self) -> Self::Mask;
+    fn le(self, o: Self) -> Self::Mask;
+    fn gt(self, o: Self) -> Self::Mask;
+    fn ge(self, o: Self) -> Self::Mask;
+    fn ne(self, o: Self) -> Self::Mask;
+    /// `a` where the mask is set, else `b`.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+
+    /// A scalar function applied lane by lane (libm, rare fallbacks).
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        Self::from_fn(|i| f(self.lane(i)))
+    }
+    /// `f64::clamp` per lane: below `lo` → `lo`, above `hi` → `hi`, NaN stays.
+    #[inline(always)]
+    fn clamp(self, lo: f64, hi: f64) -> Self {
+        let (lo, hi) = (Self::splat(lo), Self::splat(hi));
+        Self::select(self.lt(lo), lo, Self::select(self.gt(hi), hi, self))
+    }
+    /// Where the mask is set `a()`, elsewhere `b()`, computing only the side some lane needs:
+    /// one member takes one branch, as scalar code would, and four members take both only when
+    /// they disagree (each lane's value is the same either way).
+    #[inline(always)]
+    fn branch(m: Self::Mask, a: impl FnOnce() -> Self, b: impl FnOnce() -> Self) -> Self {
+        if m.all() {
+            a()
+        } else if !m.any() {
+            b()
+        } else {
+            Self::select(m, a(), b())
+        }
+    }
+}
+
+impl LaneMask for bool {
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> bool) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn lane(self, _i: usize) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn and(self, o: Self) -> Self {
+        self & o
+    }
+    #[inline(always)]
+    fn or(self, o: Self) -> Self {
+        self | o
+    }
+    #[inline(always)]
+    fn not(self) -> Self {
+        !self
+    }
+}
+
+impl Lanes for f64 {
+    type Mask = bool;
+    const WIDTH: usize = 1;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn lane(self, _i: usize) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        f64::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        f64::min(self, o)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> bool {
+        self < o
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> bool {
+        self >= o
+    }
+    #[inline(always)]
+    fn ne(self, o: Self) -> bool {
+        self != o
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn clamp(self, lo: f64, hi: f64) -> Self {
+        f64::clamp(self, lo, hi)
+    }
+}
+
+/// Four lanes' masks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Mask4(pub [bool; AVX2_WIDTH]);
+
+impl LaneMask for Mask4 {
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> bool) -> Self {
+        Mask4(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> bool {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.0[0] & self.0[1] & self.0[2] & self.0[3]
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0[0] | self.0[1] | self.0[2] | self.0[3]
+    }
+    #[inline(always)]
+    fn and(self, o: Self) -> Self {
+        Mask4(std::array::from_fn(|i| self.0[i] & o.0[i]))
+    }
+    #[inline(always)]
+    fn or(self, o: Self) -> Self {
+        Mask4(std::array::from_fn(|i| self.0[i] | o.0[i]))
+    }
+    #[inline(always)]
+    fn not(self) -> Self {
+        Mask4(std::array::from_fn(|i| !self.0[i]))
+    }
+}
+
+/// Four members' values, one 256-bit register under AVX2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(32))]
+pub struct F64x4(pub [f64; AVX2_WIDTH]);
+
+macro_rules! lanewise_binary {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl $trait for F64x4 {
+            type Output = F64x4;
+            #[inline(always)]
+            fn $method(self, o: F64x4) -> F64x4 {
+                let (a, b) = (self.0, o.0);
+                F64x4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+            }
+        }
+    };
+}
+lanewise_binary!(Add, add, +);
+lanewise_binary!(Sub, sub, -);
+lanewise_binary!(Mul, mul, *);
+lanewise_binary!(Div, div, /);
+
+impl Neg for F64x4 {
+    type Output = F64x4;
+    #[inline(always)]
+    fn neg(self) -> F64x4 {
+        F64x4(self.0.map(|x| -x))
+    }
+}
+
+macro_rules! lanewise_compare {
+    ($method:ident, $op:tt) => {
+        #[inline(always)]
+        fn $method(self, o: Self) -> Mask4 {
+            let (a, b) = (self.0, o.0);
+            Mask4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+        }
+    };
+}
+
+impl Lanes for F64x4 {
+    type Mask = Mask4;
+    const WIDTH: usize = AVX2_WIDTH;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        F64x4([x; AVX2_WIDTH])
+    }
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        F64x4(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        F64x4(self.0.map(f64::sqrt))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        F64x4(self.0.map(f64::abs))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        F64x4(std::array::from_fn(|i| self.0[i].max(o.0[i])))
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        F64x4(std::array::from_fn(|i| self.0[i].min(o.0[i])))
+    }
+    lanewise_compare!(lt, <);
+    lanewise_compare!(le, <=);
+    lanewise_compare!(gt, >);
+    lanewise_compare!(ge, >=);
+    lanewise_compare!(ne, !=);
+    #[inline(always)]
+    fn select(m: Mask4, a: Self, b: Self) -> Self {
+        F64x4(std::array::from_fn(
+            |i| if m.0[i] { a.0[i] } else { b.0[i] },
+        ))
+    }
+}
+
+/// A 3-vector of lanes (x, y, z each a [`Lanes`] value): the right-hand side's vector algebra,
+/// with the operation order written out (dot products left to right).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct V3<L> {
+    pub x: L,
+    pub y: L,
+    pub z: L,
+}
+
+impl<L: Lanes> V3<L> {
+    #[inline(always)]
+    pub fn new(x: L, y: L, z: L) -> Self {
+        V3 { x, y, z }
+    }
+    #[inline(always)]
+    pub fn splat(v: [f64; 3]) -> Self {
+        V3::new(L::splat(v[0]), L::splat(v[1]), L::splat(v[2]))
+    }
+    #[inline(always)]
+    pub fn zeros() -> Self {
+        V3::splat([0.0; 3])
+    }
+    #[inline(always)]
+    pub fn dot(self, o: Self) -> L {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+    #[inline(always)]
+    pub fn norm_squared(self) -> L {
+        self.dot(self)
+    }
+    #[inline(always)]
+    pub fn norm(self) -> L {
+        self.norm_squared().sqrt()
+    }
+    #[inline(always)]
+    pub fn cross(self, o: Self) -> Self {
+        V3::new(
+            self.y * o.z - self.z * o.y,
+            self.z * o.x - self.x * o.z,
+            self.x * o.y - self.y * o.x,
+        )
+    }
+    /// Each component times `s`.
+    #[inline(always)]
+    pub fn scale(self, s: L) -> Self {
+        V3::new(self.x * s, self.y * s, self.z * s)
+    }
+    /// `a` where the mask is set, else `b`, per lane.
+    #[inline(always)]
+    pub fn select(m: L::Mask, a: Self, b: Self) -> Self {
+        V3::new(
+            L::select(m, a.x, b.x),
+            L::select(m, a.y, b.y),
+            L::select(m, a.z, b.z),
+        )
+    }
+    /// [`Lanes::branch`] for vectors.
+    #[inline(always)]
+    pub fn branch(m: L::Mask, a: impl FnOnce() -> Self, b: impl FnOnce() -> Self) -> Self {
+        if m.all() {
+            a()
+        } else if !m.any() {
+            b()
+        } else {
+            V3::select(m, a(), b())
+        }
+    }
+    /// One lane as a plain array.
+    #[inline(always)]
+    pub fn lane(self, i: usize) -> [f64; 3] {
+        [self.x.lane(i), self.y.lane(i), self.z.lane(i)]
+    }
+}
+
+impl<L: Lanes> Add for V3<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        V3::new(self.x + o.x, self.y + o.y, self.z + o.z)
+    }
+}
+impl<L: Lanes> Sub for V3<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        V3::new(self.x - o.x, self.y - o.y, self.z - o.z)
+    }
+}
+impl<L: Lanes> Neg for V3<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        V3::new(-self.x, -self.y, -self.z)
+    }
+}
+
+/// Proof that this CPU has AVX2: only [`Avx2::detect`] makes one, so a function taking it may
+/// call `#[target_feature(enable = "avx2")]` code.
+#[derive(Debug, Clone, Copy)]
+pub struct Avx2(());
+
+impl Avx2 {
+    /// `Some` when the CPU running this has AVX2 (checked at run time, cached by std).
+    #[inline]
+    pub fn detect() -> Option<Avx2> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Some(Avx2(()));
+            }
+        }
+        None
+    }
+}
+
+/// `[integrator] lanes`: how many members one stepper advances at once. Written `"auto"`, `1` or
+/// `4` in a pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LaneSetting {
+    /// 4 where the CPU has AVX2, else 1 (the default).
+    #[default]
+    Auto,
+    /// Exactly this many: 1 (the scalar stepper) or 4 (the lane stepper, with AVX2 where the
+    /// CPU has it and the same arithmetic without it where it does not).
+    Width(u8),
+}
+
+impl Serialize for LaneSetting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            LaneSetting::Auto => s.serialize_str("auto"),
+            LaneSetting::Width(w) => s.serialize_u8(*w),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for LaneSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = LaneSetting;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"auto\", 1 or 4")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<LaneSetting, E> {
+                if v == "auto" {
+                    Ok(LaneSetting::Auto)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<LaneSetting, E> {
+                u8::try_from(v)
+                    .ok()
+                    .map(LaneSetting::Width)
+                    .filter(|s| s.is_valid())
+                    .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<LaneSetting, E> {
+                self.visit_i64(i64::try_from(v).unwrap_or(i64::MAX))
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
+
+/// The widths `lanes` may force.
+pub const ALLOWED_WIDTHS: [u8; 2] = [1, AVX2_WIDTH as u8];
+
+impl LaneSetting {
+    /// The number of members per stepper this setting gives on this CPU.
+    pub fn resolve(self) -> usize {
+        match self {
+            LaneSetting::Auto => {
+                if Avx2::detect().is_some() {
+                    AVX2_WIDTH
+                } else {
+                    1
+                }
+            }
+            LaneSetting::Width(w) => w as usize,
+        }
+    }
+    /// Whether the width is one the steppers have.
+    pub fn is_valid(self) -> bool {
+        match self {
+            LaneSetting::Auto => true,
+            LaneSetting::Width(w) => ALLOWED_WIDTHS.contains(&w),
+        }
+    }
+}
+
+impl std::fmt::Display for LaneSetting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LaneSetting::Auto => f.write_str("auto"),
+            LaneSetting::Width(w) => write!(f, "{w}"),
+        }
+    }
+}
+
+impl std::str::FromStr for LaneSetting {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let setting = match s {
+            "auto" => LaneSetting::Auto,
+            _ => LaneSetting::Width(
+                s.parse()
+                    .map_err(|_| format!("expected auto, 1 or 4, got {s:?}"))?,
+            ),
+        };
+        if setting.is_valid() {
+            Ok(setting)
+        } else {
+            Err(format!("expected auto, 1 or 4, got {s}"))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_operation_is_the_scalar_one_lane_by_lane() {
+        let a = F64x4([1.5, -0.0, f64::NAN, 3e300]);
+        let b = F64x4([0.25, 0.0, 2.0, -3e300]);
+        let check = |got: F64x4, f: &dyn Fn(f64, f64) -> f64| {
+            for i in 0..4 {
+                assert_eq!(got.0[i].to_bits(), f(a.0[i], b.0[i]).to_bits(), "lane {i}");
+            }
+        };
+        check(a + b, &|x, y| x + y);
+        check(a - b, &|x, y| x - y);
+        check(a * b, &|x, y| x * y);
+        check(a / b, &|x, y| x / y);
+        check(-a, &|x, _| -x);
+        check(a.sqrt(), &|x, _| x.sqrt());
+        check(a.abs(), &|x, _| x.abs());
+        check(a.max(b), &|x, y| x.max(y));
+        check(a.min(b), &|x, y| x.min(y));
+        check(a.clamp(-1.0, 1.0), &|x, _| x.clamp(-1.0, 1.0));
+        assert_eq!(a.lt(b), Mask4([false, false, false, false]));
+        assert_eq!(a.ge(b), Mask4([true, true, false, true]));
+        assert_eq!(a.ne(b), Mask4([true, false, true, true]));
+        let m = Mask4([true, false, true, false]);
+        check(F64x4::select(m, a, b), &|x, y| {
+            if x.is_nan() || x == 1.5 {
+                x
+            } else {
+                y
+            }
+        });
+    }
+
+    #[test]
+    fn a_branch_computes_only_the_sides_some_lane_takes() {
+        let calls = std::cell::Cell::new((0, 0));
+        let a = || {
+            calls.set((calls.get().0 + 1, calls.get().1));
+            F64x4::splat(1.0)
+        };
+        let b = || {
+            calls.set((calls.get().0, calls.get().1 + 1));
+            F64x4::splat(2.0)
+        };
+        assert_eq!(F64x4::branch(Mask4([true; 4]), a, b), F64x4::splat(1.0));
+        assert_eq!(calls.get(), (1, 0));
+        assert_eq!(F64x4::branch(Mask4([false; 4]), a, b), F64x4::splat(2.0));
+        assert_eq!(calls.get(), (1, 1));
+        let mixed = F64x4::branch(Mask4([true, false, false, true]), a, b);
+        assert_eq!(mixed, F64x4([1.0, 2.0, 2.0, 1.0]));
+        assert_eq!(calls.get(), (2, 2));
+    }
+
+    #[test]
+    fn lane_settings_parse_and_resolve() {
+        assert_eq!("auto".parse::<LaneSetting>(), Ok(LaneSetting::Auto));
+        assert_eq!("1".parse::<LaneSetting>(), Ok(LaneSetting::Width(1)));
+        assert_eq!("4".parse::<LaneSetting>(), Ok(LaneSetting::Width(4)));
+        assert!("2".parse::<LaneSetting>().is_err());
+        assert!("eight".parse::<LaneSetting>().is_err());
+        assert_eq!(LaneSetting::Width(1).resolve(), 1);
+        assert_eq!(LaneSetting::Width(4).resolve(), 4);
+        let auto = LaneSetting::Auto.resolve();
+        assert_eq!(auto == 4, Avx2::detect().is_some());
+        #[derive(Deserialize, Serialize)]
+        struct T {
+            lanes: LaneSetting,
+        }
+        let t: T = toml::from_str("lanes = \"auto\"").unwrap();
+        assert_eq!(t.lanes, LaneSetting::Auto);
+        let t: T = toml::from_str("lanes = 4").unwrap();
+        assert_eq!(t.lanes, LaneSetting::Width(4));
+        assert!(toml::from_str::<T>("lanes = \"fast\"").is_err());
+        assert_eq!(
+            toml::to_string(&T {
+                lanes: LaneSetting::Auto
+            })
+            .unwrap()
+            .trim(),
+            "lanes = \"auto\""
+        );
+    }
+}

@@ -9,6 +9,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use fixtures::PAPER_DEPTHS_M;
+use wavestrike::integrate::lanes::integrate_dp54_lanes;
 use wavestrike::integrate::{
     dopri_step, integrate, rk4_step, DopriStages, IntegratorSettings, Method,
 };
@@ -90,9 +91,52 @@ fn core(c: &mut Criterion) {
     }
 }
 
+/// Members of the identical-member ensemble the lane benchmark integrates per iteration (a
+/// multiple of four: every lane full to the end).
+const IDENTICAL_MEMBERS: usize = 16;
+
+/// Issue 24's per-member target: the D0 trajectory (V = 300 m/s, σ = 0.2, s = 1) in an ensemble
+/// of identical members, on the scalar stepper and on the lane stepper, per member.
+fn lanes(c: &mut Criterion) {
+    let dynamics = fixtures::d0_dynamics();
+    let y0 = fixtures::reference_initial_state(1.0, 0.0);
+    let stop = fixtures::stopping();
+    let s = fixtures::integrator(Method::Dp54);
+    let mut group = c.benchmark_group("D0 trajectory to 250 m, identical-member ensemble");
+    group.throughput(Throughput::Elements(IDENTICAL_MEMBERS as u64));
+    group.bench_function(
+        format!("{IDENTICAL_MEMBERS} members, scalar stepper"),
+        |b| {
+            b.iter(|| {
+                (0..IDENTICAL_MEMBERS)
+                    .map(|_| {
+                        integrate(
+                            &dynamics,
+                            black_box(y0),
+                            &PAPER_DEPTHS_M,
+                            &s,
+                            &stop,
+                            &mut (),
+                        )
+                        .t_final_s
+                    })
+                    .sum::<f64>()
+            })
+        },
+    );
+    group.bench_function(format!("{IDENTICAL_MEMBERS} members, lane stepper"), |b| {
+        b.iter(|| {
+            let jobs = vec![(black_box(y0), ()); IDENTICAL_MEMBERS];
+            let (out, _) = integrate_dp54_lanes(&dynamics, jobs, &PAPER_DEPTHS_M, &s, &stop);
+            out.iter().map(|(o, _)| o.t_final_s).sum::<f64>()
+        })
+    });
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(3));
-    targets = core
+    targets = core, lanes
 }
 criterion_main!(benches);

@@ -60,6 +60,9 @@ fn cmd_run(args: RunArgs) -> anyhow::Result<()> {
     if let Some(id) = &args.run_id {
         pipeline.run_id = Some(id.clone());
     }
+    if let Some(lanes) = args.lanes {
+        pipeline.integrator.lanes = lanes;
+    }
     let request = resolve_shard_request(args.shard_index, args.shard_count, |n| {
         std::env::var(n).ok()
     })

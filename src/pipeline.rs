@@ -12,7 +12,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::{Case, Pipeline, Sampling};
-use crate::integrate::{integrate, IntegrationOutcome, StopReason, TrajectoryRecorder};
+use crate::integrate::lanes::integrate_dp54_lanes;
+use crate::integrate::{integrate, IntegrationOutcome, Method, StopReason, TrajectoryRecorder};
 pub use crate::layout::Shard;
 use crate::model::dynamics::Dynamics;
 use crate::model::state::{State, STATE_LEN};
@@ -170,6 +171,45 @@ pub fn integrate_entry(
     }
 }
 
+/// Jobs per thread the lane path aims for: more than one, so that threads finishing early take
+/// more work.
+const LANE_CHUNKS_PER_THREAD: usize = 4;
+/// Largest chunk of jobs one lane integration takes.
+const MAX_LANE_CHUNK: usize = 256;
+
+/// Members per stepper for this pipeline on this CPU: `[integrator] lanes` resolved, and 1 for
+/// RK4 (the reference method has no lane stepper).
+pub fn lane_width(pipeline: &Pipeline) -> usize {
+    match pipeline.integrator.method {
+        Method::Dp54 => pipeline.integrator.lanes.resolve(),
+        Method::Rk4 => 1,
+    }
+}
+
+/// [`integrate_entry`] for several entry states at once on the lane stepper (DP5(4)): the same
+/// outcomes and trajectories, bit for bit, in the same order.
+pub fn integrate_entries_in_lanes(
+    dynamics: &Dynamics,
+    pipeline: &Pipeline,
+    jobs: &[(State, Option<usize>)],
+) -> Vec<(IntegrationOutcome<STATE_LEN>, Option<Trajectory>)> {
+    let jobs = jobs
+        .iter()
+        .map(|&(y0, record)| (y0, record.map(TrajectoryRecorder::new)))
+        .collect();
+    let (outcomes, _occupancy) = integrate_dp54_lanes(
+        dynamics,
+        jobs,
+        &pipeline.depths_m,
+        &pipeline.integrator,
+        &pipeline.stopping,
+    );
+    outcomes
+        .into_iter()
+        .map(|(o, rec)| (o, rec.map(|r| Trajectory::new(dynamics, r.finish()))))
+        .collect()
+}
+
 fn member_result(
     case_index: usize,
     member: &SlopeMember,
@@ -261,6 +301,8 @@ pub struct RunResult {
     /// share one: [`SharedIntegrations`]).
     pub trajectories_integrated: u64,
     pub steps_accepted: u64,
+    /// Members each stepper advanced at once (`[integrator] lanes` as resolved on this CPU).
+    pub lanes: usize,
 }
 
 /// Derive an independent seed for a sub-stream (SplitMix64 of the parts).
@@ -366,17 +408,39 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
         (entry_state(&dynamics, pipeline, *ci, m), record)
     }));
     let mut uses = shared.uses();
+    let lanes = lane_width(pipeline);
     let mut outcomes: Vec<Option<(IntegrationOutcome<STATE_LEN>, Option<Arc<Trajectory>>)>> =
-        shared
-            .jobs
-            .par_iter()
-            .zip(uses.par_iter())
-            .map(|(&(y0, record), &n)| {
-                let (outcome, trajectory) = integrate_entry(&dynamics, pipeline, y0, record);
-                progress.inc(n as u64);
-                Some((outcome, trajectory.map(Arc::new)))
-            })
-            .collect();
+        if lanes == 1 {
+            shared
+                .jobs
+                .par_iter()
+                .zip(uses.par_iter())
+                .map(|(&(y0, record), &n)| {
+                    let (outcome, trajectory) = integrate_entry(&dynamics, pipeline, y0, record);
+                    progress.inc(n as u64);
+                    Some((outcome, trajectory.map(Arc::new)))
+                })
+                .collect()
+        } else {
+            // Chunks of jobs, each integrated four at a time with refills: enough chunks for
+            // every thread to take several (the last ones balance the load), each long enough
+            // to keep its lanes full. A member's result is the same in any chunk and lane.
+            let chunk = shared
+                .jobs
+                .len()
+                .div_ceil(rayon::current_num_threads() * LANE_CHUNKS_PER_THREAD)
+                .clamp(lanes, MAX_LANE_CHUNK);
+            shared
+                .jobs
+                .par_chunks(chunk)
+                .zip(uses.par_chunks(chunk))
+                .flat_map_iter(|(jobs, uses)| {
+                    let out = integrate_entries_in_lanes(&dynamics, pipeline, jobs);
+                    progress.inc(uses.iter().sum::<usize>() as u64);
+                    out.into_iter().map(|(o, t)| Some((o, t.map(Arc::new))))
+                })
+                .collect()
+        };
     // Each member takes its integration's outcome: a copy (sharing the recorded trajectory) while
     // others still need it, the outcome itself for the last.
     let results: Vec<MemberResult> = work
@@ -447,5 +511,6 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
         members_integrated,
         trajectories_integrated,
         steps_accepted: steps,
+        lanes,
     }
 }

@@ -756,6 +756,20 @@ fn rows() -> Vec<Row> {
             "an integer in [1, 18446744073709551615]",
         ),
         row(
+            "integrator-lanes",
+            "integrator.lanes",
+            vec![set("integrator", "lanes", "2")],
+            "2",
+            "\"auto\", 1 or 4",
+        ),
+        row(
+            "integrator-lanes-word",
+            "integrator.lanes",
+            vec![set("integrator", "lanes", "\"fast\"")],
+            "fast",
+            "\"auto\", 1 or 4",
+        ),
+        row(
             "stopping-min-speed",
             "stopping.min_speed_mps",
             vec![set("stopping", "min_speed_mps", "-0.5")],

@@ -66,6 +66,21 @@ fn normalised_sha256(bytes: &[u8], version: &[u8]) -> String {
 
 #[test]
 fn reference_runs_are_byte_identical_to_the_committed_checksums() {
+    check_reference_runs(
+        &[],
+        std::env::var_os("WAVESTRIKE_REGENERATE_GOLDEN").is_some(),
+    );
+}
+
+/// The same runs on the scalar stepper (`--lanes 1`; the default uses four lanes where the CPU
+/// has AVX2): the same committed bytes, so the two paths agree on every output of the paper,
+/// smoke and clearance-map pipelines. Never regenerates.
+#[test]
+fn the_scalar_stepper_gives_the_same_bytes() {
+    check_reference_runs(&["--lanes", "1"], false);
+}
+
+fn check_reference_runs(extra: &[&str], regenerate: bool) {
     let tmp = tempfile::tempdir().unwrap();
     let version = env!("CARGO_PKG_VERSION").as_bytes();
     let mut actual = BTreeMap::new();
@@ -74,7 +89,7 @@ fn reference_runs_are_byte_identical_to_the_committed_checksums() {
         common::run_pipeline(
             &common::root().join(format!("pipelines/{name}.toml")),
             &out,
-            &[],
+            extra,
         );
         for file in files_under(&out) {
             let rel = file
@@ -97,7 +112,7 @@ fn reference_runs_are_byte_identical_to_the_committed_checksums() {
         .map(|(path, digest)| format!("{digest}  {path}\n"))
         .collect();
     let golden_path = common::root().join(GOLDEN_FILE);
-    if std::env::var_os("WAVESTRIKE_REGENERATE_GOLDEN").is_some() {
+    if regenerate {
         std::fs::create_dir_all(golden_path.parent().unwrap()).unwrap();
         std::fs::write(&golden_path, &rendered).unwrap();
     }
@@ -120,7 +135,7 @@ fn reference_runs_are_byte_identical_to_the_committed_checksums() {
     }
     assert!(
         problems.is_empty() && !expected.is_empty(),
-        "outputs differ from {GOLDEN_FILE} ({} files pinned):\n  {}\n\
+        "outputs (flags {extra:?}) differ from {GOLDEN_FILE} ({} files pinned):\n  {}\n\
          If the change is meant to alter bytes, regenerate once and say so in the commit:\n  \
          WAVESTRIKE_REGENERATE_GOLDEN=1 cargo test --test golden",
         expected.len(),

@@ -4,6 +4,7 @@
 use super::dense::DopriDense;
 use super::events::kink_in_step;
 use super::{combine, IntegratorSettings, OdeSystem, Step, StepStats, Stepper, StopReason};
+use crate::lanes::Lanes;
 
 const A21: f64 = 1.0 / 5.0;
 const A31: f64 = 3.0 / 40.0;
@@ -87,7 +88,7 @@ pub type DopriStages<const N: usize> = [[f64; N]; 7];
 /// terms 4 additions deep instead of 12 in a row (the error norm is on the path from a trial's
 /// last stage to the next trial's first).
 #[inline(always)]
-fn tree_sum<const N: usize>(v: &[f64; N]) -> f64 {
+fn tree_sum<L: Lanes, const N: usize>(v: &[L; N]) -> L {
     let mut level = *v;
     let mut n = N;
     while n > 1 {
@@ -101,7 +102,7 @@ fn tree_sum<const N: usize>(v: &[f64; N]) -> f64 {
         n = n.div_ceil(2);
     }
     if N == 0 {
-        0.0
+        L::splat(0.0)
     } else {
         level[0]
     }
@@ -117,15 +118,33 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
     rtol: f64,
     atol: f64,
 ) -> DopriStep<N> {
-    k[1] = sys.rhs(&combine(y, h, [(A21, &k[0])]));
-    k[2] = sys.rhs(&combine(y, h, [(A31, &k[0]), (A32, &k[1])]));
-    k[3] = sys.rhs(&combine(y, h, [(A41, &k[0]), (A42, &k[1]), (A43, &k[2])]));
-    k[4] = sys.rhs(&combine(
+    let (y1, error_mean_square) = dopri_trial(|y| sys.rhs(y), y, k, h, rtol, atol);
+    DopriStep {
+        y1,
+        error_mean_square,
+    }
+}
+
+/// [`dopri_step`] lane by lane, over any right-hand side of the lane type: the 5th-order
+/// solution and the error's mean square of each lane. One member is `L = f64`.
+#[inline(always)]
+pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
+    rhs: impl Fn(&[L; N]) -> [L; N],
+    y: &[L; N],
+    k: &mut [[L; N]; 7],
+    h: L,
+    rtol: f64,
+    atol: f64,
+) -> ([L; N], L) {
+    k[1] = rhs(&combine(y, h, [(A21, &k[0])]));
+    k[2] = rhs(&combine(y, h, [(A31, &k[0]), (A32, &k[1])]));
+    k[3] = rhs(&combine(y, h, [(A41, &k[0]), (A42, &k[1]), (A43, &k[2])]));
+    k[4] = rhs(&combine(
         y,
         h,
         [(A51, &k[0]), (A52, &k[1]), (A53, &k[2]), (A54, &k[3])],
     ));
-    k[5] = sys.rhs(&combine(
+    k[5] = rhs(&combine(
         y,
         h,
         [
@@ -148,23 +167,24 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
         ],
     );
     // The scales and the error's first five terms are ready before the last stage is.
-    let mut inv_scale = [0.0; N];
-    let mut err_early = [0.0; N];
-    for i in 0..N {
-        inv_scale[i] = 1.0 / (atol + rtol * y[i].abs().max(y1[i].abs()));
-        err_early[i] =
-            h * (E1 * k[0][i] + E3 * k[2][i] + E4 * k[3][i] + E5 * k[4][i] + E6 * k[5][i]);
-    }
-    k[6] = sys.rhs(&y1);
-    let h_e7 = h * E7;
-    let squares: [f64; N] = std::array::from_fn(|i| {
+    let (atol, rtol) = (L::splat(atol), L::splat(rtol));
+    let c = |x: f64| L::splat(x);
+    let inv_scale: [L; N] =
+        std::array::from_fn(|i| L::splat(1.0) / (atol + rtol * y[i].abs().max(y1[i].abs())));
+    let err_early: [L; N] = std::array::from_fn(|i| {
+        h * (c(E1) * k[0][i]
+            + c(E3) * k[2][i]
+            + c(E4) * k[3][i]
+            + c(E5) * k[4][i]
+            + c(E6) * k[5][i])
+    });
+    k[6] = rhs(&y1);
+    let h_e7 = h * c(E7);
+    let squares: [L; N] = std::array::from_fn(|i| {
         let scaled = (err_early[i] + h_e7 * k[6][i]) * inv_scale[i];
         scaled * scaled
     });
-    DopriStep {
-        y1,
-        error_mean_square: tree_sum(&squares) * (1.0 / N as f64),
-    }
+    (y1, tree_sum(&squares) * c(1.0 / N as f64))
 }
 
 /// The PI step-size controller (Gustafsson; Hairer & Wanner II.4), on the mean square of the
@@ -264,6 +284,89 @@ impl<const N: usize> Dopri5<N> {
         }
     }
 
+    /// The size of the next trial from `t_s` (none goes past `t_end_s`).
+    #[inline]
+    pub(crate) fn trial_size(&self, t_s: f64, t_end_s: f64) -> f64 {
+        self.h_s.min(t_end_s - t_s)
+    }
+
+    /// The stages a trial fills (`[0]` = f at its start), for the lane stepper, which computes
+    /// them elsewhere and hands them over before [`Self::judge`].
+    #[inline]
+    pub(crate) fn stages_mut(&mut self) -> &mut DopriStages<N> {
+        &mut self.stages
+    }
+
+    /// The step control's verdict on a trial of size `h_s` from (`t_s`, `y`) whose stages are in
+    /// `self.stages`: the accepted step, the failure that ends the integration, or `None` to try
+    /// again (with the next size set). Counts the trial's right-hand sides and any rejection.
+    /// The scalar stepper and the lane stepper both decide through this, so a member's steps do
+    /// not depend on which ran it.
+    #[inline]
+    pub(crate) fn judge<S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t_s: f64,
+        y: &[f64; N],
+        trial: &DopriStep<N>,
+        h_s: f64,
+        stats: &mut StepStats,
+    ) -> Option<Result<Step<N>, StopReason>> {
+        stats.rhs_evaluations += 6;
+        // The mean square of the scaled error: ≤ 1 exactly when the RMS norm is.
+        let err_ms = trial.error_mean_square;
+        if let Some(kink_step_s) = self.kink_step_s.filter(|_| err_ms.is_finite()) {
+            if let Some(h_redo) = self.kink_redo(sys, t_s, y, trial, h_s, kink_step_s) {
+                stats.rejected += 1;
+                self.h_s = h_redo;
+                self.last_rejected = true;
+                return None;
+            }
+        }
+        if !err_ms.is_finite() || err_ms > 1.0 {
+            stats.rejected += 1;
+            self.h_s = h_s * self.controller.rejected(err_ms);
+            self.last_rejected = true;
+            if self.h_s < self.min_step_s {
+                return Some(Err(if err_ms.is_finite() {
+                    StopReason::StepSizeUnderflow
+                } else {
+                    StopReason::NonFiniteState
+                }));
+            }
+            return None;
+        }
+        let growth_cap = if self.last_rejected {
+            MAX_GROWTH_AFTER_REJECTION
+        } else {
+            MAX_GROWTH
+        };
+        let factor = self.controller.accepted(err_ms, growth_cap);
+        self.h_s = (h_s * factor).min(self.max_step_s);
+        if let Some(t_kink) = self.kink_at_s {
+            let since = t_s + h_s - t_kink;
+            if since > 0.0 && self.h_s > KINK_GROWTH * since {
+                self.h_s = KINK_GROWTH * since;
+            } else if self.h_s <= KINK_GROWTH * since {
+                self.kink_at_s = None;
+            }
+        }
+        self.last_rejected = false;
+        self.y1_computed = trial.y1;
+        let mut y1 = trial.y1;
+        if self.project {
+            sys.project(&mut y1);
+        }
+        if self.kink_g.is_some() {
+            self.kink_g = sys.kink_function(&y1);
+        }
+        Some(Ok(Step {
+            h_s,
+            y1,
+            f1: self.stages[6],
+        }))
+    }
+
     /// A trial of size `h_s` from `t_s` that crosses a kink is redone so that the kink is crossed
     /// by one short step centred on it, whatever its (there unreliable) error estimate says:
     /// returns the size of the redo, or `None` when this trial is the step that crosses it (then
@@ -316,62 +419,12 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         stats: &mut StepStats,
     ) -> Result<Step<N>, StopReason> {
         loop {
-            let h_s = self.h_s.min(t_end_s - t_s);
+            let h_s = self.trial_size(t_s, t_end_s);
             self.stages[0] = *f;
             let trial = dopri_step(sys, y, &mut self.stages, h_s, self.rtol, self.atol);
-            stats.rhs_evaluations += 6;
-            // The mean square of the scaled error: ≤ 1 exactly when the RMS norm is.
-            let err_ms = trial.error_mean_square;
-            if let Some(kink_step_s) = self.kink_step_s.filter(|_| err_ms.is_finite()) {
-                if let Some(h_redo) = self.kink_redo(sys, t_s, y, &trial, h_s, kink_step_s) {
-                    stats.rejected += 1;
-                    self.h_s = h_redo;
-                    self.last_rejected = true;
-                    continue;
-                }
+            if let Some(verdict) = self.judge(sys, t_s, y, &trial, h_s, stats) {
+                return verdict;
             }
-            if !err_ms.is_finite() || err_ms > 1.0 {
-                stats.rejected += 1;
-                self.h_s = h_s * self.controller.rejected(err_ms);
-                self.last_rejected = true;
-                if self.h_s < self.min_step_s {
-                    return Err(if err_ms.is_finite() {
-                        StopReason::StepSizeUnderflow
-                    } else {
-                        StopReason::NonFiniteState
-                    });
-                }
-                continue;
-            }
-            let growth_cap = if self.last_rejected {
-                MAX_GROWTH_AFTER_REJECTION
-            } else {
-                MAX_GROWTH
-            };
-            let factor = self.controller.accepted(err_ms, growth_cap);
-            self.h_s = (h_s * factor).min(self.max_step_s);
-            if let Some(t_kink) = self.kink_at_s {
-                let since = t_s + h_s - t_kink;
-                if since > 0.0 && self.h_s > KINK_GROWTH * since {
-                    self.h_s = KINK_GROWTH * since;
-                } else if self.h_s <= KINK_GROWTH * since {
-                    self.kink_at_s = None;
-                }
-            }
-            self.last_rejected = false;
-            self.y1_computed = trial.y1;
-            let mut y1 = trial.y1;
-            if self.project {
-                sys.project(&mut y1);
-            }
-            if self.kink_g.is_some() {
-                self.kink_g = sys.kink_function(&y1);
-            }
-            return Ok(Step {
-                h_s,
-                y1,
-                f1: self.stages[6],
-            });
         }
     }
 

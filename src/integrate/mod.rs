@@ -7,6 +7,8 @@
 //!   [`dopri5`]: adaptive Dormand-Prince 5(4) with its PI controller and the landing on kinks
 //!   (the default).
 //! - [`dense`]: each stepper's dense output; [`events`]: depth planes and kinks as roots on it.
+//! - [`lanes`]: the lane driver, DP5(4) on four members at once (`[integrator] lanes`), each
+//!   member's result bit for bit the scalar driver's.
 //! - [`settings`], [`stop`], [`observe`]: `[integrator]`/`[stopping]`, stop reasons, observers.
 //!
 //! The driver never allocates per step: states are stack arrays, and a step's dense output is
@@ -15,6 +17,7 @@
 pub mod dense;
 pub mod dopri5;
 pub mod events;
+pub mod lanes;
 pub mod observe;
 pub mod rk4;
 pub mod settings;
@@ -27,6 +30,7 @@ pub use rk4::{rk4_step, Rk4};
 pub use settings::{IntegratorSettings, Method, StopSettings};
 pub use stop::StopReason;
 
+use crate::lanes::{Avx2, F64x4, Lanes, AVX2_WIDTH};
 use dense::DenseOutput;
 use events::DepthPlanes;
 
@@ -34,6 +38,17 @@ use events::DepthPlanes;
 pub trait OdeSystem<const N: usize> {
     /// dy/dt (autonomous).
     fn rhs(&self, y: &[f64; N]) -> [f64; N];
+    /// dy/dt of four states at once (component-major: `y[i]` holds component i of each lane),
+    /// for the lane stepper ([`lanes`]); `avx2` is present when the CPU has AVX2. Each lane must
+    /// get exactly the bits [`Self::rhs`] gives it: this default calls it lane by lane, and a
+    /// system with a lane-generic right-hand side runs it on all four at once.
+    #[inline]
+    fn rhs_x4(&self, y: &[F64x4; N], avx2: Option<Avx2>) -> [F64x4; N] {
+        let _ = avx2;
+        let out: [[f64; N]; AVX2_WIDTH] =
+            std::array::from_fn(|l| self.rhs(&std::array::from_fn(|i| y[i].0[l])));
+        std::array::from_fn(|i| F64x4(std::array::from_fn(|l| out[l][i])))
+    }
     /// Speed through the water, for the stall stop (m/s).
     fn speed_mps(&self, y: &[f64; N]) -> f64;
     /// Height (m, up) whose crossings of the planes −H are the depth events.
@@ -76,14 +91,10 @@ pub struct StepStats {
 /// The driver is generic over the stepper, so each method's inner loop is monomorphised and
 /// inlined (no `dyn`); the method is chosen once, before the loop.
 ///
-/// A lane-parallel stepper (issue #24: four members per AVX2 instruction) would sit beside this
-/// trait rather than implement it: a `LaneStepper<N, L>` whose `step` takes `[[f64; N]; L]`-shaped
-/// (t, y, f) and a mask of live lanes, keeps each of this trait's step-control fields per lane
-/// (`h`, controller memory, `kink_g` as `[f64; L]`), and returns a mask of accepted lanes with
-/// their `Step`s, each lane's accept/reject and kink redo chosen by masks in one pass. The
-/// driver's per-member parts (`DepthPlanes`, the stop checks, `StepStats`) are per lane already:
-/// a lane driver runs this driver's loop body for each accepted lane, building a lane's dense
-/// output through `dense_output` on that lane's stages, and retires lanes as they stop.
+/// The lane driver ([`lanes`]) does not implement this trait: it runs four members' trials at
+/// once and hands each lane's trial to that member's [`Dopri5`] step control
+/// (`Dopri5::judge`, which [`Dopri5`]'s `step` uses too) and its accepted steps to the same
+/// per-member code as [`drive`] ([`Member`]).
 pub trait Stepper<const N: usize> {
     /// The step's dense output.
     type Dense: DenseOutput<N>;
@@ -149,55 +160,137 @@ fn drive<const N: usize, S: OdeSystem<N>, T: Stepper<N>, O: StepObserver<N>>(
     stop: &StopSettings,
     observer: &mut O,
 ) -> IntegrationOutcome<N> {
-    let mut planes = DepthPlanes::new(depths_m);
-    let (mut t, mut y) = (0.0, y0);
-    let mut f = sys.rhs(&y);
-    let mut stats = StepStats {
-        rhs_evaluations: 1,
-        ..StepStats::default()
+    let mut member = match Member::start(sys, y0, depths_m, max_steps, observer) {
+        Ok(member) => member,
+        Err((finished, _)) => return finished,
     };
-    observer.observe(t, &y);
-    let stop_reason = if !is_finite(&y) || !is_finite(&f) {
-        StopReason::NonFiniteState
-    } else if depths_m.is_empty() {
-        StopReason::ReachedDeepestDepth
-    } else {
-        loop {
-            if stats.accepted >= max_steps {
-                break StopReason::StepLimit;
-            }
-            let step = match stepper.step(sys, t, &y, &f, stop.max_time_s, &mut stats) {
-                Ok(step) => step,
-                Err(failure) => break failure,
-            };
-            stats.accepted += 1;
-            if planes.crossed_by(sys, &step.y1) {
-                let dense = stepper.dense_output(&y, &f, &step);
-                if let Some(deepest) = planes.locate(sys, &dense, t, step.h_s, &step.y1) {
-                    (t, y) = (deepest.t_s, deepest.state);
-                    observer.observe(t, &y);
-                    break StopReason::ReachedDeepestDepth;
-                }
-            }
-            t += step.h_s;
-            (y, f) = (step.y1, step.f1);
-            observer.observe(t, &y);
-            if sys.speed_mps(&y) < stop.min_speed_mps {
-                break StopReason::SpeedStall;
-            }
-            if t >= stop.max_time_s {
-                break StopReason::TimeLimit;
-            }
+    let stop_reason = loop {
+        let step = match stepper.step(
+            sys,
+            member.t_s,
+            &member.y,
+            &member.f,
+            stop.max_time_s,
+            &mut member.stats,
+        ) {
+            Ok(step) => step,
+            Err(failure) => break failure,
+        };
+        if let Some(reason) = member.accept(sys, &stepper, step, max_steps, stop) {
+            break reason;
         }
     };
-    IntegrationOutcome {
-        stop_reason,
-        crossings: planes.into_crossings(),
-        t_final_s: t,
-        final_state: y,
-        steps_accepted: stats.accepted,
-        steps_rejected: stats.rejected,
-        rhs_evaluations: stats.rhs_evaluations,
+    member.finish(stop_reason)
+}
+
+/// One member's integration as the drivers see it between steps: time, state, derivative,
+/// depth events, work counters and observer. The scalar driver and the lane driver both advance
+/// a member only through [`Member::start`] and [`Member::accept`], so a member's result does not
+/// depend on which driver ran it.
+pub(crate) struct Member<'a, const N: usize, O> {
+    pub(crate) t_s: f64,
+    pub(crate) y: [f64; N],
+    /// rhs(y).
+    pub(crate) f: [f64; N],
+    pub(crate) stats: StepStats,
+    planes: DepthPlanes<'a, N>,
+    observer: O,
+}
+
+impl<'a, const N: usize, O: StepObserver<N>> Member<'a, N, O> {
+    /// A member at y0, or its outcome when it ends before its first step (a non-finite start, no
+    /// depths requested, a step limit of 0).
+    pub(crate) fn start<S: OdeSystem<N>>(
+        sys: &S,
+        y0: [f64; N],
+        depths_m: &'a [f64],
+        max_steps: u64,
+        mut observer: O,
+    ) -> Result<Self, (IntegrationOutcome<N>, O)> {
+        let f = sys.rhs(&y0);
+        observer.observe(0.0, &y0);
+        let member = Member {
+            t_s: 0.0,
+            y: y0,
+            f,
+            stats: StepStats {
+                rhs_evaluations: 1,
+                ..StepStats::default()
+            },
+            planes: DepthPlanes::new(depths_m),
+            observer,
+        };
+        let reason = if !is_finite(&member.y) || !is_finite(&member.f) {
+            Some(StopReason::NonFiniteState)
+        } else if depths_m.is_empty() {
+            Some(StopReason::ReachedDeepestDepth)
+        } else if max_steps == 0 {
+            Some(StopReason::StepLimit)
+        } else {
+            None
+        };
+        match reason {
+            Some(reason) => Err(member.finish_observed(reason)),
+            None => Ok(member),
+        }
+    }
+
+    /// Take an accepted step: its depth crossings, the new state, the stops. `Some` when the
+    /// member stops here (the step limit included: no further step may be taken).
+    pub(crate) fn accept<S: OdeSystem<N>, T: Stepper<N>>(
+        &mut self,
+        sys: &S,
+        stepper: &T,
+        step: Step<N>,
+        max_steps: u64,
+        stop: &StopSettings,
+    ) -> Option<StopReason> {
+        self.stats.accepted += 1;
+        if self.planes.crossed_by(sys, &step.y1) {
+            let dense = stepper.dense_output(&self.y, &self.f, &step);
+            if let Some(deepest) = self
+                .planes
+                .locate(sys, &dense, self.t_s, step.h_s, &step.y1)
+            {
+                (self.t_s, self.y) = (deepest.t_s, deepest.state);
+                self.observer.observe(self.t_s, &self.y);
+                return Some(StopReason::ReachedDeepestDepth);
+            }
+        }
+        self.t_s += step.h_s;
+        (self.y, self.f) = (step.y1, step.f1);
+        self.observer.observe(self.t_s, &self.y);
+        if sys.speed_mps(&self.y) < stop.min_speed_mps {
+            return Some(StopReason::SpeedStall);
+        }
+        if self.t_s >= stop.max_time_s {
+            return Some(StopReason::TimeLimit);
+        }
+        if self.stats.accepted >= max_steps {
+            return Some(StopReason::StepLimit);
+        }
+        None
+    }
+
+    /// The outcome, once the member has stopped.
+    pub(crate) fn finish(self, stop_reason: StopReason) -> IntegrationOutcome<N> {
+        self.finish_observed(stop_reason).0
+    }
+
+    /// The outcome and the observer.
+    pub(crate) fn finish_observed(self, stop_reason: StopReason) -> (IntegrationOutcome<N>, O) {
+        (
+            IntegrationOutcome {
+                stop_reason,
+                crossings: self.planes.into_crossings(),
+                t_final_s: self.t_s,
+                final_state: self.y,
+                steps_accepted: self.stats.accepted,
+                steps_rejected: self.stats.rejected,
+                rhs_evaluations: self.stats.rhs_evaluations,
+            },
+            self.observer,
+        )
     }
 }
 
@@ -206,27 +299,27 @@ fn is_finite<const N: usize>(y: &[f64; N]) -> bool {
     y.iter().all(|v| v.is_finite())
 }
 
-/// y + h Σ c_i k_i.
+/// y + h Σ c_i k_i, lane by lane (one member: `L = f64`).
 #[inline(always)]
-fn combine<const N: usize, const M: usize>(
-    y: &[f64; N],
-    h: f64,
-    terms: [(f64, &[f64; N]); M],
-) -> [f64; N] {
+fn combine<L: Lanes, const N: usize, const M: usize>(
+    y: &[L; N],
+    h: L,
+    terms: [(f64, &[L; N]); M],
+) -> [L; N] {
     // The last stage is the one just computed: everything else is summed while it is being
     // computed, and it joins with one multiply and one add.
     let (c_last, k_last) = terms[M - 1];
-    let h_last = h * c_last;
+    let h_last = h * L::splat(c_last);
     let mut out = *y;
     for i in 0..N {
         if M > 1 {
-            let mut acc = 0.0;
+            let mut acc = L::splat(0.0);
             for (c, k) in &terms[..M - 1] {
-                acc += c * k[i];
+                acc = acc + L::splat(*c) * k[i];
             }
-            out[i] += h * acc;
+            out[i] = out[i] + h * acc;
         }
-        out[i] += h_last * k_last[i];
+        out[i] = out[i] + h_last * k_last[i];
     }
     out
 }

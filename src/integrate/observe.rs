@@ -50,3 +50,21 @@ impl<const N: usize> StepObserver<N> for TrajectoryRecorder<N> {
         self.seen += 1;
     }
 }
+
+/// A borrowed observer (the scalar driver's callers keep theirs).
+impl<const N: usize, O: StepObserver<N> + ?Sized> StepObserver<N> for &mut O {
+    #[inline]
+    fn observe(&mut self, t_s: f64, y: &[f64; N]) {
+        (**self).observe(t_s, y)
+    }
+}
+
+/// An observer for some members only (the others record nothing).
+impl<const N: usize, O: StepObserver<N>> StepObserver<N> for Option<O> {
+    #[inline]
+    fn observe(&mut self, t_s: f64, y: &[f64; N]) {
+        if let Some(o) = self {
+            o.observe(t_s, y)
+        }
+    }
+}

@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::lanes::LaneSetting;
+
 /// Which integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -103,6 +105,12 @@ pub struct IntegratorSettings {
     /// ([`super::OdeSystem::project`]), applied to every accepted state when set.
     #[serde(default = "d_true")]
     pub renormalise_quaternion: bool,
+    /// DP5(4): members one stepper advances at once: `"auto"` (4 where the CPU has AVX2, else 1),
+    /// 1 (the scalar stepper) or 4 (the lane stepper). No result depends on it, bit for bit, so
+    /// like the thread count it stays out of the outputs' recorded settings; the manifests
+    /// record the width a run used (`lanes`).
+    #[serde(default, skip_serializing)]
+    pub lanes: LaneSetting,
 }
 
 impl Default for IntegratorSettings {

@@ -228,7 +228,7 @@ const EXP_FAST_LIMIT: f64 = 700.0;
 
 /// e^x: x = k ln 2 + r with |r| ≤ ln 2 / 2, e^r by its Taylor polynomial in Estrin's scheme,
 /// and 2^k from the bits. No table: every lane does the same arithmetic, nothing is gathered.
-/// Within 2 × 2⁻⁵² of the exact value on |x| ≤ 700 (the unit tests hold it to libm's `exp`);
+/// Within 3 × 2⁻⁵² of libm's `exp` on |x| ≤ 700 (the unit tests hold it there);
 /// |x| > 700, ∞ and NaN go to `exp`.
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {

@@ -5,11 +5,21 @@
 use super::dynamics::Dynamics;
 use super::state::{normalise_quaternion, State, POS, STATE_LEN};
 use crate::integrate::OdeSystem;
+use crate::lanes::{Avx2, F64x4};
 
 impl OdeSystem<STATE_LEN> for Dynamics {
     #[inline]
     fn rhs(&self, y: &State) -> State {
         Dynamics::rhs(self, y)
+    }
+    /// The lane-generic right-hand side on four lanes, compiled for AVX2 when the CPU has it.
+    #[inline]
+    fn rhs_x4(&self, y: &[F64x4; STATE_LEN], avx2: Option<Avx2>) -> [F64x4; STATE_LEN] {
+        match avx2 {
+            // SAFETY: an `Avx2` exists only when the CPU has AVX2.
+            Some(_) => unsafe { rhs_x4_avx2(self, y) },
+            None => self.rhs_lanes(y),
+        }
     }
     #[inline]
     fn speed_mps(&self, y: &State) -> f64 {
@@ -27,4 +37,14 @@ impl OdeSystem<STATE_LEN> for Dynamics {
     fn project(&self, y: &mut State) {
         normalise_quaternion(y);
     }
+}
+
+/// [`Dynamics::rhs_lanes`] on four lanes with AVX2 instructions (one copy, shared by the stages).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+unsafe fn rhs_x4_avx2(dynamics: &Dynamics, y: &[F64x4; STATE_LEN]) -> [F64x4; STATE_LEN] {
+    dynamics.rhs_lanes(y)
 }

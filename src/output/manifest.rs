@@ -29,6 +29,10 @@ pub struct QuarantinedMember {
     pub t_s: f64,
 }
 
+fn one_lane() -> usize {
+    1
+}
+
 /// One shard's record (also the whole run's, with count 1).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ShardManifest {
@@ -54,6 +58,10 @@ pub struct ShardManifest {
     /// `stats`, `parquet`, `mcap`).
     pub timings_s: Vec<(String, f64)>,
     pub threads: usize,
+    /// Members each DP5(4) stepper advanced at once (`[integrator] lanes` as resolved on the
+    /// CPU that ran the shard: 4 with AVX2, else 1; 1 for RK4). Results do not depend on it.
+    #[serde(default = "one_lane")]
+    pub lanes: usize,
     pub host: String,
     pub finished_at_unix_s: u64,
     pub files: Vec<String>,

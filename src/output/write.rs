@@ -128,6 +128,7 @@ pub fn write_run(
         quarantined_members: quarantined.clone(),
         timings_s: timings,
         threads: rayon::current_num_threads(),
+        lanes: result.lanes,
         host: hostname(),
         finished_at_unix_s: std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)

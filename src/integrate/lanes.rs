@@ -1,0 +1,180 @@
+//! The lane driver: DP5(4) for four members at once, each lane with its own step size, error,
+//! accept/reject, kink landing and depth events.
+//!
+//! Every trial round computes one trial for each live lane with the lane right-hand side
+//! ([`OdeSystem::rhs_x4`]) and the lane form of the trial ([`dopri_trial`]), the same IEEE
+//! operations in the same order as one member's trial. Each lane's stages and result then go to
+//! that member's own [`Dopri5`] step control ([`Dopri5::judge`]) and, when accepted, to its
+//! [`Member`]: the scalar driver's code, lane by lane. So a member's bits do not depend on its
+//! lane, its lane-mates, or whether it ran here at all. A lane whose member stops is refilled
+//! from the queue at once; only when the queue is empty do lanes idle (they then recompute a
+//! live lane's trial, whose result is dropped).
+
+use super::dopri5::{dopri_trial, Dopri5, DopriStep};
+use super::{
+    IntegrationOutcome, IntegratorSettings, Member, OdeSystem, StepObserver, StopSettings,
+};
+use crate::lanes::{Avx2, F64x4, AVX2_WIDTH};
+
+/// Occupancy of the lanes over one lane integration: how many trial rounds ran and how many lane
+/// trials of them belonged to a live member (the rest were idle lanes at the end of the queue).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LaneOccupancy {
+    pub rounds: u64,
+    pub live_lane_trials: u64,
+}
+
+impl LaneOccupancy {
+    /// Live lane trials over all lane trials (1 = the lanes never idled).
+    pub fn fullness(&self) -> f64 {
+        if self.rounds == 0 {
+            1.0
+        } else {
+            self.live_lane_trials as f64 / (self.rounds * AVX2_WIDTH as u64) as f64
+        }
+    }
+}
+
+/// A lane's member and its step control.
+struct Lane<'a, const N: usize, O> {
+    job: usize,
+    member: Member<'a, N, O>,
+    stepper: Dopri5<N>,
+}
+
+/// Integrate every job (`y0` and its observer) with DP5(4), four at a time, until each stops as
+/// [`super::integrate`] would stop it: the outcomes (and observers) in job order, bit for bit
+/// those of integrating each job alone, and the lanes' occupancy.
+pub fn integrate_dp54_lanes<const N: usize, S: OdeSystem<N>, O: StepObserver<N>>(
+    sys: &S,
+    jobs: Vec<([f64; N], O)>,
+    depths_m: &[f64],
+    settings: &IntegratorSettings,
+    stop: &StopSettings,
+) -> (Vec<(IntegrationOutcome<N>, O)>, LaneOccupancy) {
+    integrate_dp54_lanes_on(Avx2::detect(), sys, jobs, depths_m, settings, stop)
+}
+
+/// [`integrate_dp54_lanes`] with AVX2 instructions when given the token, else the same
+/// arithmetic in portable code (for tests of both on a CPU with AVX2).
+pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<N>>(
+    avx2: Option<Avx2>,
+    sys: &S,
+    jobs: Vec<([f64; N], O)>,
+    depths_m: &[f64],
+    settings: &IntegratorSettings,
+    stop: &StopSettings,
+) -> (Vec<(IntegrationOutcome<N>, O)>, LaneOccupancy) {
+    let n_jobs = jobs.len();
+    let mut results: Vec<Option<(IntegrationOutcome<N>, O)>> = (0..n_jobs).map(|_| None).collect();
+    let mut queue = jobs.into_iter().enumerate();
+    let mut lanes: [Option<Lane<'_, N, O>>; AVX2_WIDTH] = std::array::from_fn(|_| None);
+    let mut occupancy = LaneOccupancy::default();
+    let max_steps = settings.max_steps;
+    let (rtol, atol) = (settings.rtol, settings.atol);
+    loop {
+        // Refill: every empty lane takes the next member that needs a step.
+        for lane in lanes.iter_mut().filter(|l| l.is_none()) {
+            for (job, (y0, observer)) in queue.by_ref() {
+                match Member::start(sys, y0, depths_m, max_steps, observer) {
+                    Ok(member) => {
+                        let stepper = Dopri5::new(sys, &y0, settings);
+                        *lane = Some(Lane {
+                            job,
+                            member,
+                            stepper,
+                        });
+                        break;
+                    }
+                    Err(finished) => results[job] = Some(finished),
+                }
+            }
+        }
+        let Some(first_live) = lanes.iter().position(Option::is_some) else {
+            break;
+        };
+        occupancy.rounds += 1;
+        // One trial per lane; an idle lane repeats the first live lane's.
+        let source = |l: usize| {
+            lanes[l]
+                .as_ref()
+                .or(lanes[first_live].as_ref())
+                .expect("live")
+        };
+        let h: [f64; AVX2_WIDTH] = std::array::from_fn(|l| {
+            let lane = source(l);
+            lane.stepper.trial_size(lane.member.t_s, stop.max_time_s)
+        });
+        let y = std::array::from_fn(|i| F64x4(std::array::from_fn(|l| source(l).member.y[i])));
+        let mut k = [[F64x4([0.0; AVX2_WIDTH]); N]; 7];
+        k[0] = std::array::from_fn(|i| F64x4(std::array::from_fn(|l| source(l).member.f[i])));
+        let (y1, err_ms) = trial_x4(sys, &y, &mut k, F64x4(h), rtol, atol, avx2);
+        for (l, slot) in lanes.iter_mut().enumerate() {
+            let Some(lane) = slot else { continue };
+            occupancy.live_lane_trials += 1;
+            let stages = lane.stepper.stages_mut();
+            for (s, stage) in stages.iter_mut().enumerate() {
+                *stage = std::array::from_fn(|i| k[s][i].0[l]);
+            }
+            let trial = DopriStep {
+                y1: std::array::from_fn(|i| y1[i].0[l]),
+                error_mean_square: err_ms.0[l],
+            };
+            let member = &mut lane.member;
+            let stopped = match lane.stepper.judge(
+                sys,
+                member.t_s,
+                &member.y,
+                &trial,
+                h[l],
+                &mut member.stats,
+            ) {
+                None => None,
+                Some(Err(failure)) => Some(failure),
+                Some(Ok(step)) => member.accept(sys, &lane.stepper, step, max_steps, stop),
+            };
+            if let Some(reason) = stopped {
+                let lane = slot.take().expect("a live lane");
+                results[lane.job] = Some(lane.member.finish_observed(reason));
+            }
+        }
+    }
+    let outcomes = results
+        .into_iter()
+        .map(|r| r.expect("every job is integrated"))
+        .collect();
+    (outcomes, occupancy)
+}
+
+/// The four lanes' trial, compiled for AVX2 when the CPU has it.
+#[inline]
+fn trial_x4<const N: usize, S: OdeSystem<N>>(
+    sys: &S,
+    y: &[F64x4; N],
+    k: &mut [[F64x4; N]; 7],
+    h: F64x4,
+    rtol: f64,
+    atol: f64,
+    avx2: Option<Avx2>,
+) -> ([F64x4; N], F64x4) {
+    match avx2 {
+        // SAFETY: an `Avx2` exists only when the CPU has AVX2.
+        Some(token) => unsafe { trial_x4_avx2(sys, y, k, h, rtol, atol, token) },
+        None => dopri_trial(|y| sys.rhs_x4(y, None), y, k, h, rtol, atol),
+    }
+}
+
+/// # Safety
+/// The CPU must have AVX2 (the token says so).
+#[target_feature(enable = "avx2")]
+unsafe fn trial_x4_avx2<const N: usize, S: OdeSystem<N>>(
+    sys: &S,
+    y: &[F64x4; N],
+    k: &mut [[F64x4; N]; 7],
+    h: F64x4,
+    rtol: f64,
+    atol: f64,
+    token: Avx2,
+) -> ([F64x4; N], F64x4) {
+    dopri_trial(|y| sys.rhs_x4(y, Some(token)), y, k, h, rtol, atol)
+}

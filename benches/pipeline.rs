@@ -110,27 +110,6 @@ fn mcap_sink(c: &mut Criterion) {
     let t0 = std::time::Instant::now();
     let result = run(&p, &RunOptions::default()).unwrap();
     let integration_s = t0.elapsed().as_secs_f64();
-    // Issue 24's ensemble target: the D0 (literal) paper run, outputs off, one thread, on the
-    // scalar stepper and on the lane stepper (members/s per core).
-    let mut d0 = Pipeline::from_path(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/wave-effect-paper-literal.toml"),
-    )
-    .unwrap();
-    d0.outputs.parquet = false;
-    d0.outputs.mcap.enabled = false;
-    d0.outputs.report = false;
-    d0.outputs.figures = false;
-    for lanes in [LaneSetting::Width(1), LaneSetting::Width(4)] {
-        let mut p = d0.clone();
-        p.integrator.lanes = lanes;
-        let opts = RunOptions {
-            threads: Some(1),
-            ..Default::default()
-        };
-        group.bench_function(format!("D0 outputs off, 1 thread, lanes {lanes}"), |b| {
-            b.iter(|| run(&p, &opts).unwrap().members_integrated)
-        });
-    }
     let scratch = tempfile::tempdir().unwrap();
     let files = mcap::write_run(scratch.path(), &p, &result).unwrap();
     let messages: u64 = files.iter().map(|f| f.messages).sum();

@@ -79,6 +79,14 @@ fn paper_run(c: &mut Criterion) {
             threads: Some(1),
             ..Default::default()
         };
+        if let Some(o) = run(&p, &opts).unwrap().lane_occupancy {
+            eprintln!(
+                "D0 paper run, 1 thread, lanes {lanes}: {} rounds, {} live lane trials, lanes {:.1} % full",
+                o.rounds,
+                o.live_lane_trials,
+                100.0 * o.fullness()
+            );
+        }
         group.bench_function(format!("D0 outputs off, 1 thread, lanes {lanes}"), |b| {
             b.iter(|| run(&p, &opts).unwrap().members_integrated)
         });

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::{Case, Pipeline, Sampling};
-use crate::integrate::lanes::integrate_dp54_lanes;
+use crate::integrate::lanes::{integrate_dp54_lanes, LaneOccupancy};
 use crate::integrate::{integrate, IntegrationOutcome, Method, StopReason, TrajectoryRecorder};
 pub use crate::layout::Shard;
 use crate::model::dynamics::Dynamics;
@@ -187,27 +187,31 @@ pub fn lane_width(pipeline: &Pipeline) -> usize {
 }
 
 /// [`integrate_entry`] for several entry states at once on the lane stepper (DP5(4)): the same
-/// outcomes and trajectories, bit for bit, in the same order.
+/// outcomes and trajectories, bit for bit, in the same order; and how full the lanes were.
 pub fn integrate_entries_in_lanes(
     dynamics: &Dynamics,
     pipeline: &Pipeline,
     jobs: &[(State, Option<usize>)],
-) -> Vec<(IntegrationOutcome<STATE_LEN>, Option<Trajectory>)> {
+) -> (
+    Vec<(IntegrationOutcome<STATE_LEN>, Option<Trajectory>)>,
+    LaneOccupancy,
+) {
     let jobs = jobs
         .iter()
         .map(|&(y0, record)| (y0, record.map(TrajectoryRecorder::new)))
         .collect();
-    let (outcomes, _occupancy) = integrate_dp54_lanes(
+    let (outcomes, occupancy) = integrate_dp54_lanes(
         dynamics,
         jobs,
         &pipeline.depths_m,
         &pipeline.integrator,
         &pipeline.stopping,
     );
-    outcomes
+    let outcomes = outcomes
         .into_iter()
         .map(|(o, rec)| (o, rec.map(|r| Trajectory::new(dynamics, r.finish()))))
-        .collect()
+        .collect();
+    (outcomes, occupancy)
 }
 
 fn member_result(
@@ -303,6 +307,8 @@ pub struct RunResult {
     pub steps_accepted: u64,
     /// Members each stepper advanced at once (`[integrator] lanes` as resolved on this CPU).
     pub lanes: usize,
+    /// How full the lanes were over the run (`None` on the scalar stepper).
+    pub lane_occupancy: Option<LaneOccupancy>,
 }
 
 /// Derive an independent seed for a sub-stream (SplitMix64 of the parts).
@@ -409,6 +415,7 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
     }));
     let mut uses = shared.uses();
     let lanes = lane_width(pipeline);
+    let mut lane_occupancy = None;
     let mut outcomes: Vec<Option<(IntegrationOutcome<STATE_LEN>, Option<Arc<Trajectory>>)>> =
         if lanes == 1 {
             shared
@@ -430,16 +437,25 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
                 .len()
                 .div_ceil(rayon::current_num_threads() * LANE_CHUNKS_PER_THREAD)
                 .clamp(lanes, MAX_LANE_CHUNK);
-            shared
+            let chunks: Vec<_> = shared
                 .jobs
                 .par_chunks(chunk)
                 .zip(uses.par_chunks(chunk))
-                .flat_map_iter(|(jobs, uses)| {
+                .map(|(jobs, uses)| {
                     let out = integrate_entries_in_lanes(&dynamics, pipeline, jobs);
                     progress.inc(uses.iter().sum::<usize>() as u64);
-                    out.into_iter().map(|(o, t)| Some((o, t.map(Arc::new))))
+                    out
                 })
-                .collect()
+                .collect();
+            let mut total = LaneOccupancy::default();
+            let mut outcomes = Vec::with_capacity(shared.jobs.len());
+            for (out, occupancy) in chunks {
+                total.rounds += occupancy.rounds;
+                total.live_lane_trials += occupancy.live_lane_trials;
+                outcomes.extend(out.into_iter().map(|(o, t)| Some((o, t.map(Arc::new)))));
+            }
+            lane_occupancy = Some(total);
+            outcomes
         };
     // Each member takes its integration's outcome: a copy (sharing the recorded trajectory) while
     // others still need it, the outcome itself for the last.
@@ -512,5 +528,6 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
         trajectories_integrated,
         steps_accepted: steps,
         lanes,
+        lane_occupancy,
     }
 }

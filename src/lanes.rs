@@ -67,7 +67,10 @@ pub trait Lanes:
     /// A scalar function applied lane by lane (libm, rare fallbacks).
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        Self::from_fn(|i| f(self.lane(i)))
+        Self::from_fn(
+            #[inline(always)]
+            |i| f(self.lane(i)),
+        )
     }
     /// `f64::clamp` per lane: below `lo` → `lo`, above `hi` → `hi`, NaN stays.
     #[inline(always)]
@@ -186,6 +189,13 @@ impl Lanes for f64 {
     }
 }
 
+/// `[f(0), f(1), f(2), f(3)]`, written out: `std::array::from_fn` is not always inlined, and a
+/// lane operation that is not inlined into the AVX2 code runs without AVX2.
+#[inline(always)]
+fn four<T>(mut f: impl FnMut(usize) -> T) -> [T; AVX2_WIDTH] {
+    [f(0), f(1), f(2), f(3)]
+}
+
 /// Four lanes' masks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Mask4(pub [bool; AVX2_WIDTH]);
@@ -193,7 +203,7 @@ pub struct Mask4(pub [bool; AVX2_WIDTH]);
 impl LaneMask for Mask4 {
     #[inline(always)]
     fn from_fn(f: impl FnMut(usize) -> bool) -> Self {
-        Mask4(std::array::from_fn(f))
+        Mask4(four(f))
     }
     #[inline(always)]
     fn lane(self, i: usize) -> bool {
@@ -209,15 +219,24 @@ impl LaneMask for Mask4 {
     }
     #[inline(always)]
     fn and(self, o: Self) -> Self {
-        Mask4(std::array::from_fn(|i| self.0[i] & o.0[i]))
+        Mask4(four(
+            #[inline(always)]
+            |i| self.0[i] & o.0[i],
+        ))
     }
     #[inline(always)]
     fn or(self, o: Self) -> Self {
-        Mask4(std::array::from_fn(|i| self.0[i] | o.0[i]))
+        Mask4(four(
+            #[inline(always)]
+            |i| self.0[i] | o.0[i],
+        ))
     }
     #[inline(always)]
     fn not(self) -> Self {
-        Mask4(std::array::from_fn(|i| !self.0[i]))
+        Mask4(four(
+            #[inline(always)]
+            |i| !self.0[i],
+        ))
     }
 }
 
@@ -247,7 +266,10 @@ impl Neg for F64x4 {
     type Output = F64x4;
     #[inline(always)]
     fn neg(self) -> F64x4 {
-        F64x4(self.0.map(|x| -x))
+        F64x4(four(
+            #[inline(always)]
+            |i| -self.0[i],
+        ))
     }
 }
 
@@ -270,7 +292,7 @@ impl Lanes for F64x4 {
     }
     #[inline(always)]
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-        F64x4(std::array::from_fn(f))
+        F64x4(four(f))
     }
     #[inline(always)]
     fn lane(self, i: usize) -> f64 {
@@ -278,19 +300,31 @@ impl Lanes for F64x4 {
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
-        F64x4(self.0.map(f64::sqrt))
+        F64x4(four(
+            #[inline(always)]
+            |i| self.0[i].sqrt(),
+        ))
     }
     #[inline(always)]
     fn abs(self) -> Self {
-        F64x4(self.0.map(f64::abs))
+        F64x4(four(
+            #[inline(always)]
+            |i| self.0[i].abs(),
+        ))
     }
     #[inline(always)]
     fn max(self, o: Self) -> Self {
-        F64x4(std::array::from_fn(|i| self.0[i].max(o.0[i])))
+        F64x4(four(
+            #[inline(always)]
+            |i| self.0[i].max(o.0[i]),
+        ))
     }
     #[inline(always)]
     fn min(self, o: Self) -> Self {
-        F64x4(std::array::from_fn(|i| self.0[i].min(o.0[i])))
+        F64x4(four(
+            #[inline(always)]
+            |i| self.0[i].min(o.0[i]),
+        ))
     }
     lanewise_compare!(lt, <);
     lanewise_compare!(le, <=);
@@ -299,10 +333,21 @@ impl Lanes for F64x4 {
     lanewise_compare!(ne, !=);
     #[inline(always)]
     fn select(m: Mask4, a: Self, b: Self) -> Self {
-        F64x4(std::array::from_fn(
+        F64x4(four(
+            #[inline(always)]
             |i| if m.0[i] { a.0[i] } else { b.0[i] },
         ))
     }
+}
+
+/// Each constant of `c` in every lane (a loop: `array::map` is not always inlined).
+#[inline(always)]
+pub fn splat_array<L: Lanes, const N: usize>(c: &[f64; N]) -> [L; N] {
+    let mut out = [L::splat(0.0); N];
+    for i in 0..N {
+        out[i] = L::splat(c[i]);
+    }
+    out
 }
 
 /// A 3-vector of lanes (x, y, z each a [`Lanes`] value): the right-hand side's vector algebra,

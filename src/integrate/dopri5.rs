@@ -118,7 +118,14 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
     rtol: f64,
     atol: f64,
 ) -> DopriStep<N> {
-    let (y1, error_mean_square) = dopri_trial(|y| sys.rhs(y), y, k, h, rtol, atol);
+    let (y1, error_mean_square) = dopri_trial(
+        |y, out: &mut [f64; N]| *out = sys.rhs(y),
+        y,
+        k,
+        h,
+        rtol,
+        atol,
+    );
     DopriStep {
         y1,
         error_mean_square,
@@ -129,22 +136,26 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
 /// solution and the error's mean square of each lane. One member is `L = f64`.
 #[inline(always)]
 pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
-    rhs: impl Fn(&[L; N]) -> [L; N],
+    rhs: impl Fn(&[L; N], &mut [L; N]),
     y: &[L; N],
     k: &mut [[L; N]; 7],
     h: L,
     rtol: f64,
     atol: f64,
 ) -> ([L; N], L) {
-    k[1] = rhs(&combine(y, h, [(A21, &k[0])]));
-    k[2] = rhs(&combine(y, h, [(A31, &k[0]), (A32, &k[1])]));
-    k[3] = rhs(&combine(y, h, [(A41, &k[0]), (A42, &k[1]), (A43, &k[2])]));
-    k[4] = rhs(&combine(
+    let stage = combine(y, h, [(A21, &k[0])]);
+    rhs(&stage, &mut k[1]);
+    let stage = combine(y, h, [(A31, &k[0]), (A32, &k[1])]);
+    rhs(&stage, &mut k[2]);
+    let stage = combine(y, h, [(A41, &k[0]), (A42, &k[1]), (A43, &k[2])]);
+    rhs(&stage, &mut k[3]);
+    let stage = combine(
         y,
         h,
         [(A51, &k[0]), (A52, &k[1]), (A53, &k[2]), (A54, &k[3])],
-    ));
-    k[5] = rhs(&combine(
+    );
+    rhs(&stage, &mut k[4]);
+    let stage = combine(
         y,
         h,
         [
@@ -154,7 +165,8 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
             (A64, &k[3]),
             (A65, &k[4]),
         ],
-    ));
+    );
+    rhs(&stage, &mut k[5]);
     let y1 = combine(
         y,
         h,
@@ -168,22 +180,25 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
     );
     // The scales and the error's first five terms are ready before the last stage is.
     let (atol, rtol) = (L::splat(atol), L::splat(rtol));
-    let c = |x: f64| L::splat(x);
-    let inv_scale: [L; N] =
-        std::array::from_fn(|i| L::splat(1.0) / (atol + rtol * y[i].abs().max(y1[i].abs())));
-    let err_early: [L; N] = std::array::from_fn(|i| {
-        h * (c(E1) * k[0][i]
-            + c(E3) * k[2][i]
-            + c(E4) * k[3][i]
-            + c(E5) * k[4][i]
-            + c(E6) * k[5][i])
-    });
-    k[6] = rhs(&y1);
+    let c = L::splat;
+    let mut inv_scale = [L::splat(0.0); N];
+    let mut err_early = [L::splat(0.0); N];
+    for i in 0..N {
+        inv_scale[i] = L::splat(1.0) / (atol + rtol * y[i].abs().max(y1[i].abs()));
+        err_early[i] = h
+            * (c(E1) * k[0][i]
+                + c(E3) * k[2][i]
+                + c(E4) * k[3][i]
+                + c(E5) * k[4][i]
+                + c(E6) * k[5][i]);
+    }
+    rhs(&y1, &mut k[6]);
     let h_e7 = h * c(E7);
-    let squares: [L; N] = std::array::from_fn(|i| {
+    let mut squares = [L::splat(0.0); N];
+    for i in 0..N {
         let scaled = (err_early[i] + h_e7 * k[6][i]) * inv_scale[i];
-        scaled * scaled
-    });
+        squares[i] = scaled * scaled;
+    }
     (y1, tree_sum(&squares) * c(1.0 / N as f64))
 }
 

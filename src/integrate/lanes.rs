@@ -72,6 +72,9 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
     let mut occupancy = LaneOccupancy::default();
     let max_steps = settings.max_steps;
     let (rtol, atol) = (settings.rtol, settings.atol);
+    // The lanes' states and stages, component-major, kept across rounds (no per-round zeroing).
+    let mut y = [F64x4([0.0; AVX2_WIDTH]); N];
+    let mut k = [[F64x4([0.0; AVX2_WIDTH]); N]; 7];
     loop {
         // Refill: every empty lane takes the next member that needs a step.
         for lane in lanes.iter_mut().filter(|l| l.is_none()) {
@@ -95,31 +98,35 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
         };
         occupancy.rounds += 1;
         // One trial per lane; an idle lane repeats the first live lane's.
-        let source = |l: usize| {
-            lanes[l]
+        let mut h = [0.0; AVX2_WIDTH];
+        for l in 0..AVX2_WIDTH {
+            let lane = lanes[l]
                 .as_ref()
                 .or(lanes[first_live].as_ref())
-                .expect("live")
-        };
-        let h: [f64; AVX2_WIDTH] = std::array::from_fn(|l| {
-            let lane = source(l);
-            lane.stepper.trial_size(lane.member.t_s, stop.max_time_s)
-        });
-        let y = std::array::from_fn(|i| F64x4(std::array::from_fn(|l| source(l).member.y[i])));
-        let mut k = [[F64x4([0.0; AVX2_WIDTH]); N]; 7];
-        k[0] = std::array::from_fn(|i| F64x4(std::array::from_fn(|l| source(l).member.f[i])));
+                .expect("live");
+            h[l] = lane.stepper.trial_size(lane.member.t_s, stop.max_time_s);
+            for i in 0..N {
+                y[i].0[l] = lane.member.y[i];
+                k[0][i].0[l] = lane.member.f[i];
+            }
+        }
         let (y1, err_ms) = trial_x4(sys, &y, &mut k, F64x4(h), rtol, atol, avx2);
         for (l, slot) in lanes.iter_mut().enumerate() {
             let Some(lane) = slot else { continue };
             occupancy.live_lane_trials += 1;
             let stages = lane.stepper.stages_mut();
-            for (s, stage) in stages.iter_mut().enumerate() {
-                *stage = std::array::from_fn(|i| k[s][i].0[l]);
+            for (stage, lane_stage) in stages.iter_mut().zip(&k) {
+                for i in 0..N {
+                    stage[i] = lane_stage[i].0[l];
+                }
             }
-            let trial = DopriStep {
-                y1: std::array::from_fn(|i| y1[i].0[l]),
+            let mut trial = DopriStep {
+                y1: [0.0; N],
                 error_mean_square: err_ms.0[l],
             };
+            for i in 0..N {
+                trial.y1[i] = y1[i].0[l];
+            }
             let member = &mut lane.member;
             let stopped = match lane.stepper.judge(
                 sys,
@@ -160,7 +167,7 @@ fn trial_x4<const N: usize, S: OdeSystem<N>>(
     match avx2 {
         // SAFETY: an `Avx2` exists only when the CPU has AVX2.
         Some(token) => unsafe { trial_x4_avx2(sys, y, k, h, rtol, atol, token) },
-        None => dopri_trial(|y| sys.rhs_x4(y, None), y, k, h, rtol, atol),
+        None => dopri_trial(|y, out| sys.rhs_x4(y, out, None), y, k, h, rtol, atol),
     }
 }
 
@@ -176,5 +183,12 @@ unsafe fn trial_x4_avx2<const N: usize, S: OdeSystem<N>>(
     atol: f64,
     token: Avx2,
 ) -> ([F64x4; N], F64x4) {
-    dopri_trial(|y| sys.rhs_x4(y, Some(token)), y, k, h, rtol, atol)
+    dopri_trial(
+        |y, out| sys.rhs_x4(y, out, Some(token)),
+        y,
+        k,
+        h,
+        rtol,
+        atol,
+    )
 }

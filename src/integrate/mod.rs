@@ -39,15 +39,18 @@ pub trait OdeSystem<const N: usize> {
     /// dy/dt (autonomous).
     fn rhs(&self, y: &[f64; N]) -> [f64; N];
     /// dy/dt of four states at once (component-major: `y[i]` holds component i of each lane),
-    /// for the lane stepper ([`lanes`]); `avx2` is present when the CPU has AVX2. Each lane must
-    /// get exactly the bits [`Self::rhs`] gives it: this default calls it lane by lane, and a
-    /// system with a lane-generic right-hand side runs it on all four at once.
+    /// written into `out`, for the lane stepper ([`lanes`]); `avx2` is present when the CPU has
+    /// AVX2. Each lane must get exactly the bits [`Self::rhs`] gives it: this default calls it
+    /// lane by lane, and a system with a lane-generic right-hand side runs it on all four at once.
     #[inline]
-    fn rhs_x4(&self, y: &[F64x4; N], avx2: Option<Avx2>) -> [F64x4; N] {
+    fn rhs_x4(&self, y: &[F64x4; N], out: &mut [F64x4; N], avx2: Option<Avx2>) {
         let _ = avx2;
-        let out: [[f64; N]; AVX2_WIDTH] =
-            std::array::from_fn(|l| self.rhs(&std::array::from_fn(|i| y[i].0[l])));
-        std::array::from_fn(|i| F64x4(std::array::from_fn(|l| out[l][i])))
+        for l in 0..AVX2_WIDTH {
+            let f = self.rhs(&std::array::from_fn(|i| y[i].0[l]));
+            for (o, fi) in out.iter_mut().zip(f) {
+                o.0[l] = fi;
+            }
+        }
     }
     /// Speed through the water, for the stall stop (m/s).
     fn speed_mps(&self, y: &[f64; N]) -> f64;

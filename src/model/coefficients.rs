@@ -113,14 +113,26 @@ fn theta2_over_pi<L: Lanes>(alpha: L) -> L {
 #[inline(always)]
 fn sin_theta1<L: Lanes>(alpha: L) -> L {
     let (fused, covered) = SIN_PI_POW_1_8.eval_lanes(alpha * L::splat(FRAC_2_PI));
-    L::branch(covered, || fused, || sin_pi_lanes(theta1_over_pi(alpha)))
+    L::branch(
+        covered,
+        #[inline(always)]
+        || fused,
+        #[inline(always)]
+        || sin_pi_lanes(theta1_over_pi(alpha)),
+    )
 }
 
 /// sin θ2 = sin(2π (2α/π − 1)^0.7), the same way (2α/π − 1 ∈ [2⁻¹⁰, 1)).
 #[inline(always)]
 fn sin_theta2<L: Lanes>(alpha: L) -> L {
     let (fused, covered) = SIN_2PI_POW_0_7.eval_lanes(alpha * L::splat(FRAC_2_PI) - L::splat(1.0));
-    L::branch(covered, || fused, || sin_pi_lanes(theta2_over_pi(alpha)))
+    L::branch(
+        covered,
+        #[inline(always)]
+        || fused,
+        #[inline(always)]
+        || sin_pi_lanes(theta2_over_pi(alpha)),
+    )
 }
 
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
@@ -201,23 +213,23 @@ pub fn paper_coefficient_terms<L: Lanes>(
                 }
             })
         },
+        #[inline(always)]
         || L::splat(0.0),
     );
     let d = alpha - L::splat(FRAC_PI_2);
     let gauss = exp_lanes(L::splat(-CD_BROADSIDE_WIDTH) * d * d);
     let nose_first = alpha.le(L::splat(FRAC_PI_2));
-    // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
-    let nose_re_factor = || {
-        if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
-            L::splat(1.0) / q_r_02
-        } else {
-            q_r.map(|q| q.powf(p.cm_nose_reynolds_exponent))
-        }
-    };
-    let sine = L::branch(nose_first, || sin_theta1(alpha), || sin_theta2(alpha));
+    let sine = L::branch(
+        nose_first,
+        #[inline(always)]
+        || sin_theta1(alpha),
+        #[inline(always)]
+        || sin_theta2(alpha),
+    );
     let cl_per_sine = L::select(nose_first, L::splat(CL_NOSE) * q_r_02, L::splat(CL_TAIL));
     let cl_steady = L::branch(
         nose_first.or(spinning.not()),
+        #[inline(always)]
         || L::splat(0.0),
         || {
             L::from_fn(|i| {
@@ -236,8 +248,18 @@ pub fn paper_coefficient_terms<L: Lanes>(
     );
     let cm = L::branch(
         nose_first,
-        || L::splat(CM_NOSE) * sin_2a * nose_re_factor() * L::splat(p.k_cm),
+        #[inline(always)]
+        || {
+            // As printed the exponent is −0.2, the reciprocal of the drag/lift factor: reuse it.
+            let re_factor = if p.cm_nose_reynolds_exponent == -REYNOLDS_EXPONENT {
+                L::splat(1.0) / q_r_02
+            } else {
+                q_r.map(|q| q.powf(p.cm_nose_reynolds_exponent))
+            };
+            L::splat(CM_NOSE) * sin_2a * re_factor * L::splat(p.k_cm)
+        },
         // Exponent 0.5 of eq 10: a square root.
+        #[inline(always)]
         || L::splat(CM_TAIL) * sin_2a * q_r.sqrt() * L::splat(p.k_cm_tail),
     );
     let k_cd = L::splat(p.k_cd);

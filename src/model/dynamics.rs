@@ -432,23 +432,35 @@ impl Dynamics {
         let inv_sin_a = L::splat(1.0) / sin_a;
         // n_l: component of e perpendicular to û, on the nose side (A2: on the leading end's
         // side past broadside, if so switched).
-        let n_l = || {
-            let nose_side = if self.lift_to_leading_end {
-                L::select(cos_a.lt(zero_l), -inv_sin_a, inv_sin_a)
-            } else {
-                inv_sin_a
-            };
-            (e - u_hat.scale(cos_a)).scale(nose_side)
+        let nose_side = if self.lift_to_leading_end {
+            L::select(cos_a.lt(zero_l), -inv_sin_a, inv_sin_a)
+        } else {
+            inv_sin_a
         };
-        let lift_steady_n = V3::branch(lifting, || n_l().scale(q_dyn * c.cl_steady), || zero);
-        let lift_per_sine_n = V3::branch(lifting, || n_l().scale(q_dyn * c.cl_per_sine), || zero);
+        let n_l = (e - u_hat.scale(cos_a)).scale(nose_side);
+        let lift_steady_n = V3::branch(
+            lifting,
+            #[inline(always)]
+            || n_l.scale(q_dyn * c.cl_steady),
+            #[inline(always)]
+            || zero,
+        );
+        let lift_per_sine_n = V3::branch(
+            lifting,
+            #[inline(always)]
+            || n_l.scale(q_dyn * c.cl_per_sine),
+            #[inline(always)]
+            || zero,
+        );
         // n_m = unit(û × e): positive C_m turns e away from û (broadside-stable, s_M = +1).
         let hydro_torque_nm = V3::branch(
             lifting,
+            #[inline(always)]
             || {
                 let n_m = cross.scale(inv_sin_a);
                 n_m.scale(L::splat(self.torque_sign) * q_dyn * c.cm * L::splat(self.torque_arm_m))
             },
+            #[inline(always)]
             || zero,
         );
         let parts = ForceParts {

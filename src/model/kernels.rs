@@ -28,7 +28,7 @@
 //! the double nearest 1.8, which is not 9/5; the kernels follow the paper's exponents.) The
 //! unit tests hold them to `powf`, `sin` and `atan2`.
 
-use crate::lanes::{LaneMask, Lanes};
+use crate::lanes::{splat_array, LaneMask, Lanes};
 
 include!("kernel_tables.rs");
 
@@ -71,14 +71,27 @@ impl<const N: usize, const DEN: usize> RationalPower<N, DEN> {
             let fast = (f64::MIN_POSITIVE..=f64::MAX).contains(&x) && SCALE_EXPONENTS.contains(&k);
             (bits, k, j, fast)
         };
-        let fast = L::Mask::from_fn(|i| split(x.lane(i)).3);
-        let m = L::from_fn(|i| f64::from_bits((split(x.lane(i)).0 & MANTISSA_MASK) | ONE_BITS));
-        let fraction = L::from_fn(|i| self.two_to_fraction[split(x.lane(i)).2]);
-        let scale = L::from_fn(|i| two_to(split(x.lane(i)).1));
+        let fast = L::Mask::from_fn(
+            #[inline(always)]
+            |i| split(x.lane(i)).3,
+        );
+        let m = L::from_fn(
+            #[inline(always)]
+            |i| f64::from_bits((split(x.lane(i)).0 & MANTISSA_MASK) | ONE_BITS),
+        );
+        let fraction = L::from_fn(
+            #[inline(always)]
+            |i| self.two_to_fraction[split(x.lane(i)).2],
+        );
+        let scale = L::from_fn(
+            #[inline(always)]
+            |i| two_to(split(x.lane(i)).1),
+        );
         let exponent = self.numerator as f64 / DEN as f64;
         L::branch(
             fast,
-            || estrin(&self.mantissa_poly.map(L::splat), m - L::splat(1.5)) * fraction * scale,
+            #[inline(always)]
+            || estrin(&splat_array(&self.mantissa_poly), m - L::splat(1.5)) * fraction * scale,
             || x.map(|x| x.powf(exponent)),
         )
     }
@@ -97,12 +110,13 @@ pub fn sin_pi_lanes<L: Lanes>(y: L) -> L {
     let in_range = y.ge(L::splat(0.0)).and(y.le(L::splat(2.0)));
     L::branch(
         in_range,
+        #[inline(always)]
         || {
             let past_one = y.gt(L::splat(1.0));
             let y1 = L::select(past_one, y - L::splat(1.0), y);
             let sign = L::select(past_one, L::splat(-1.0), L::splat(1.0));
             let v = L::select(y1.gt(L::splat(0.5)), L::splat(1.0) - y1, y1);
-            sign * v * estrin(&SIN_PI_OVER_V.map(L::splat), v * v)
+            sign * v * estrin(&splat_array(&SIN_PI_OVER_V), v * v)
         },
         || y.map(|y| (std::f64::consts::PI * y).sin()),
     )
@@ -129,10 +143,11 @@ pub fn atan2_upper_lanes<L: Lanes>(y: L, y_sq: L, x: L) -> L {
         .and(den.le(L::splat(f64::MAX)));
     L::branch(
         den_normal,
+        #[inline(always)]
         || {
             let w = num / den;
             let z = L::select(steep, ax / y, y / ax);
-            let base = z * estrin(&ATAN_OVER_Z.map(L::splat), w - L::splat(0.5));
+            let base = z * estrin(&splat_array(&ATAN_OVER_Z), w - L::splat(0.5));
             let forward = x.ge(L::splat(0.0));
             let shallow = L::select(forward, base, L::splat(std::f64::consts::PI) - base);
             let half_pi = L::splat(std::f64::consts::FRAC_PI_2);
@@ -175,7 +190,10 @@ impl<const N: usize, const PIECES: usize> PiecewiseSine<N, PIECES> {
         // The table has a piece for every 2^PIECE_BITS-th of each binade from 2^low to 1, so one
         // unsigned comparison rejects x < 2^low, x ≥ 1, negatives and NaN.
         let piece = |x: f64| (x.to_bits().wrapping_sub(low_bits) >> PIECE_SHIFT) as usize;
-        let covered = L::Mask::from_fn(|i| piece(x.lane(i)) < PIECES);
+        let covered = L::Mask::from_fn(
+            #[inline(always)]
+            |i| piece(x.lane(i)) < PIECES,
+        );
         // An uncovered lane reads piece 0 (its value is discarded).
         let piece_of = |i: usize| {
             let p = piece(x.lane(i));
@@ -185,14 +203,20 @@ impl<const N: usize, const PIECES: usize> PiecewiseSine<N, PIECES> {
                 0
             }
         };
-        let coefficients: [L; N] =
-            std::array::from_fn(|c| L::from_fn(|i| self.pieces[piece_of(i)][c]));
+        let mut coefficients = [L::splat(0.0); N];
+        for (c, coefficient) in coefficients.iter_mut().enumerate() {
+            *coefficient = L::from_fn(
+                #[inline(always)]
+                |i| self.pieces[piece_of(i)][c],
+            );
+        }
         // The centre keeps x's sign, exponent and top PIECE_BITS mantissa bits and sets the next
         // one; x − centre is exact (both lie in one binade).
         let keep = !((1u64 << PIECE_SHIFT) - 1);
-        let centre = L::from_fn(|i| {
-            f64::from_bits((x.lane(i).to_bits() & keep) | (1u64 << (PIECE_SHIFT - 1)))
-        });
+        let centre = L::from_fn(
+            #[inline(always)]
+            |i| f64::from_bits((x.lane(i).to_bits() & keep) | (1u64 << (PIECE_SHIFT - 1))),
+        );
         (estrin(&coefficients, x - centre), covered)
     }
 }
@@ -241,17 +265,22 @@ pub fn exp_lanes<L: Lanes>(x: L) -> L {
     let in_range = x.abs().le(L::splat(EXP_FAST_LIMIT));
     L::branch(
         in_range,
+        #[inline(always)]
         || {
             let shifted = x * L::splat(std::f64::consts::LOG2_E) + L::splat(ROUND_TO_INTEGER);
             let k = shifted - L::splat(ROUND_TO_INTEGER);
             let r = (x - k * L::splat(LN_2_HI)) - k * L::splat(LN_2_LO);
             // k sits in the low bits of `shifted` (two's complement): 2^k = (k + bias) << 52.
-            let scale = L::from_fn(|i| {
-                f64::from_bits(
-                    (shifted.lane(i).to_bits().wrapping_add(EXPONENT_BIAS as u64)) << MANTISSA_BITS,
-                )
-            });
-            estrin(&EXP_TAYLOR.map(L::splat), r) * scale
+            let scale = L::from_fn(
+                #[inline(always)]
+                |i| {
+                    f64::from_bits(
+                        (shifted.lane(i).to_bits().wrapping_add(EXPONENT_BIAS as u64))
+                            << MANTISSA_BITS,
+                    )
+                },
+            );
+            estrin(&splat_array(&EXP_TAYLOR), r) * scale
         },
         || x.map(f64::exp),
     )

@@ -13,12 +13,12 @@ impl OdeSystem<STATE_LEN> for Dynamics {
         Dynamics::rhs(self, y)
     }
     /// The lane-generic right-hand side on four lanes, compiled for AVX2 when the CPU has it.
-    #[inline]
-    fn rhs_x4(&self, y: &[F64x4; STATE_LEN], avx2: Option<Avx2>) -> [F64x4; STATE_LEN] {
+    #[inline(always)]
+    fn rhs_x4(&self, y: &[F64x4; STATE_LEN], out: &mut [F64x4; STATE_LEN], avx2: Option<Avx2>) {
         match avx2 {
             // SAFETY: an `Avx2` exists only when the CPU has AVX2.
-            Some(_) => unsafe { rhs_x4_avx2(self, y) },
-            None => self.rhs_lanes(y),
+            Some(_) => unsafe { rhs_x4_avx2(self, y, out) },
+            None => rhs_x4_portable(self, y, out),
         }
     }
     #[inline]
@@ -45,6 +45,12 @@ impl OdeSystem<STATE_LEN> for Dynamics {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline(never)]
-unsafe fn rhs_x4_avx2(dynamics: &Dynamics, y: &[F64x4; STATE_LEN]) -> [F64x4; STATE_LEN] {
-    dynamics.rhs_lanes(y)
+unsafe fn rhs_x4_avx2(dynamics: &Dynamics, y: &[F64x4; STATE_LEN], out: &mut [F64x4; STATE_LEN]) {
+    *out = dynamics.rhs_lanes(y);
+}
+
+/// The same four lanes without AVX2 (one copy of the code, as for AVX2).
+#[inline(never)]
+fn rhs_x4_portable(dynamics: &Dynamics, y: &[F64x4; STATE_LEN], out: &mut [F64x4; STATE_LEN]) {
+    *out = dynamics.rhs_lanes(y);
 }

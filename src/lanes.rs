@@ -78,6 +78,21 @@ pub trait Lanes:
         let (lo, hi) = (Self::splat(lo), Self::splat(hi));
         Self::select(self.lt(lo), lo, Self::select(self.gt(hi), hi, self))
     }
+    /// `value` where `ok` is set; elsewhere `fallback` of that lane's index, called only for
+    /// those lanes (the rare slow paths: libm on the lanes that need it, not on all four).
+    #[inline(always)]
+    fn patch(
+        ok: Self::Mask,
+        value: impl FnOnce() -> Self,
+        fallback: impl Fn(usize) -> f64,
+    ) -> Self {
+        if ok.all() {
+            value()
+        } else {
+            let v = if ok.any() { value() } else { Self::splat(0.0) };
+            Self::from_fn(|i| if ok.lane(i) { v.lane(i) } else { fallback(i) })
+        }
+    }
     /// Where the mask is set `a()`, elsewhere `b()`, computing only the side some lane needs:
     /// one member takes one branch, as scalar code would, and four members take both only when
     /// they disagree (each lane's value is the same either way).
@@ -623,6 +638,23 @@ mod tests {
         let mixed = F64x4::branch(Mask4([true, false, false, true]), a, b);
         assert_eq!(mixed, F64x4([1.0, 2.0, 2.0, 1.0]));
         assert_eq!(calls.get(), (2, 2));
+    }
+
+    #[test]
+    fn a_patch_calls_the_fallback_only_for_the_lanes_that_need_it() {
+        let calls = std::cell::Cell::new(0);
+        let x = F64x4([1.0, -1.0, 2.0, -2.0]);
+        let fallback = |i: usize| {
+            calls.set(calls.get() + 1);
+            -x.0[i] * 10.0
+        };
+        let patched = F64x4::patch(x.gt(F64x4::splat(0.0)), || x.sqrt(), fallback);
+        assert_eq!(patched, F64x4([1.0, 10.0, 2f64.sqrt(), 20.0]));
+        assert_eq!(calls.get(), 2);
+        assert_eq!(F64x4::patch(Mask4([true; 4]), || x, fallback), x);
+        assert_eq!(calls.get(), 2);
+        assert_eq!(f64::patch(false, || 1.0, |_| 5.0), 5.0);
+        assert_eq!(f64::patch(true, || 1.0, |_| 5.0), 1.0);
     }
 
     #[test]

@@ -135,6 +135,12 @@ fn sin_theta2<L: Lanes>(alpha: L) -> L {
     )
 }
 
+/// α (rad) that the nose-first side of the law (α ≤ π/2) evaluates for lanes past broadside, and
+/// the tail-first side for lanes before it: mid-range of each side's fused sine (2α/π = 1/2 and
+/// 2α/π − 1 = 1/2). Their results are discarded; see `paper_coefficient_terms`.
+const NOSE_FIRST_STAND_IN_RAD: f64 = std::f64::consts::FRAC_PI_4;
+const TAIL_FIRST_STAND_IN_RAD: f64 = 3.0 * std::f64::consts::FRAC_PI_4;
+
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
 /// and rotation rate Ω (A6), with the fit multipliers applied.
 pub fn paper_coefficients(alpha: f64, q_r: f64, omega: f64, p: &CoefficientParams) -> Coefficients {
@@ -219,12 +225,28 @@ pub fn paper_coefficient_terms<L: Lanes>(
     let d = alpha - L::splat(FRAC_PI_2);
     let gauss = exp_lanes(L::splat(-CD_BROADSIDE_WIDTH) * d * d);
     let nose_first = alpha.le(L::splat(FRAC_PI_2));
+    // When lanes disagree both sides run on all four; a lane's value from the side it does not
+    // take is discarded, so it is given a stand-in α that keeps that side on its fused kernel
+    // (its own α would send θ2's power to x = 0 and θ1's sine past 2π, both slow per-lane libm
+    // fallbacks). A lane on the side keeps its own α: the same bits as alone.
     let sine = L::branch(
         nose_first,
         #[inline(always)]
-        || sin_theta1(alpha),
+        || {
+            sin_theta1(L::select(
+                nose_first,
+                alpha,
+                L::splat(NOSE_FIRST_STAND_IN_RAD),
+            ))
+        },
         #[inline(always)]
-        || sin_theta2(alpha),
+        || {
+            sin_theta2(L::select(
+                nose_first,
+                L::splat(TAIL_FIRST_STAND_IN_RAD),
+                alpha,
+            ))
+        },
     );
     let cl_per_sine = L::select(nose_first, L::splat(CL_NOSE) * q_r_02, L::splat(CL_TAIL));
     let cl_steady = L::branch(

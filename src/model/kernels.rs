@@ -88,11 +88,11 @@ impl<const N: usize, const DEN: usize> RationalPower<N, DEN> {
             |i| two_to(split(x.lane(i)).1),
         );
         let exponent = self.numerator as f64 / DEN as f64;
-        L::branch(
+        L::patch(
             fast,
             #[inline(always)]
             || estrin(&splat_array(&self.mantissa_poly), m - L::splat(1.5)) * fraction * scale,
-            || x.map(|x| x.powf(exponent)),
+            |i| x.lane(i).powf(exponent),
         )
     }
 }
@@ -108,7 +108,7 @@ pub fn sin_pi(y: f64) -> f64 {
 #[inline(always)]
 pub fn sin_pi_lanes<L: Lanes>(y: L) -> L {
     let in_range = y.ge(L::splat(0.0)).and(y.le(L::splat(2.0)));
-    L::branch(
+    L::patch(
         in_range,
         #[inline(always)]
         || {
@@ -118,7 +118,7 @@ pub fn sin_pi_lanes<L: Lanes>(y: L) -> L {
             let v = L::select(y1.gt(L::splat(0.5)), L::splat(1.0) - y1, y1);
             sign * v * estrin(&splat_array(&SIN_PI_OVER_V), v * v)
         },
-        || y.map(|y| (std::f64::consts::PI * y).sin()),
+        |i| (std::f64::consts::PI * y.lane(i)).sin(),
     )
 }
 
@@ -141,7 +141,7 @@ pub fn atan2_upper_lanes<L: Lanes>(y: L, y_sq: L, x: L) -> L {
     let den_normal = den
         .ge(L::splat(f64::MIN_POSITIVE))
         .and(den.le(L::splat(f64::MAX)));
-    L::branch(
+    L::patch(
         den_normal,
         #[inline(always)]
         || {
@@ -154,7 +154,7 @@ pub fn atan2_upper_lanes<L: Lanes>(y: L, y_sq: L, x: L) -> L {
             let steep_angle = L::select(forward, half_pi - base, half_pi + base);
             L::select(steep, steep_angle, shallow)
         },
-        || L::from_fn(|i| y.lane(i).atan2(x.lane(i))),
+        |i| y.lane(i).atan2(x.lane(i)),
     )
 }
 
@@ -263,7 +263,7 @@ pub fn exp(x: f64) -> f64 {
 #[inline(always)]
 pub fn exp_lanes<L: Lanes>(x: L) -> L {
     let in_range = x.abs().le(L::splat(EXP_FAST_LIMIT));
-    L::branch(
+    L::patch(
         in_range,
         #[inline(always)]
         || {
@@ -282,7 +282,7 @@ pub fn exp_lanes<L: Lanes>(x: L) -> L {
             );
             estrin(&splat_array(&EXP_TAYLOR), r) * scale
         },
-        || x.map(f64::exp),
+        |i| x.lane(i).exp(),
     )
 }
 

@@ -57,35 +57,39 @@ impl<const N: usize, const DEN: usize> RationalPower<N, DEN> {
         self.pow_lanes(x)
     }
 
+    /// x's bits, k, j and whether the fast path applies (a function, not a closure, so that it is
+    /// inlined into the AVX2 code and its four uses per lane fold into one).
+    #[inline(always)]
+    fn split(&self, x: f64) -> (u64, i64, usize, bool) {
+        let bits = x.to_bits();
+        let e = (bits >> MANTISSA_BITS) as i64 - EXPONENT_BIAS;
+        let n = self.numerator * e;
+        let (k, j) = (n.div_euclid(DEN as i64), n.rem_euclid(DEN as i64) as usize);
+        let fast = (f64::MIN_POSITIVE..=f64::MAX).contains(&x) && SCALE_EXPONENTS.contains(&k);
+        (bits, k, j, fast)
+    }
+
     /// [`Self::pow`] lane by lane: the exponent split and the table lookups per lane (exact
     /// integer work), the polynomial on all lanes at once, `powf` for the lanes it is for.
     #[inline(always)]
     pub fn pow_lanes<L: Lanes>(&self, x: L) -> L {
         // x = m · 2^e with m ∈ [1, 2); numerator · e = DEN · k + j, so
         // x^(numerator/DEN) = m^(numerator/DEN) · 2^(j/DEN) · 2^k.
-        let split = |x: f64| {
-            let bits = x.to_bits();
-            let e = (bits >> MANTISSA_BITS) as i64 - EXPONENT_BIAS;
-            let n = self.numerator * e;
-            let (k, j) = (n.div_euclid(DEN as i64), n.rem_euclid(DEN as i64) as usize);
-            let fast = (f64::MIN_POSITIVE..=f64::MAX).contains(&x) && SCALE_EXPONENTS.contains(&k);
-            (bits, k, j, fast)
-        };
         let fast = L::Mask::from_fn(
             #[inline(always)]
-            |i| split(x.lane(i)).3,
+            |i| self.split(x.lane(i)).3,
         );
         let m = L::from_fn(
             #[inline(always)]
-            |i| f64::from_bits((split(x.lane(i)).0 & MANTISSA_MASK) | ONE_BITS),
+            |i| f64::from_bits((self.split(x.lane(i)).0 & MANTISSA_MASK) | ONE_BITS),
         );
         let fraction = L::from_fn(
             #[inline(always)]
-            |i| self.two_to_fraction[split(x.lane(i)).2],
+            |i| self.two_to_fraction[self.split(x.lane(i)).2],
         );
         let scale = L::from_fn(
             #[inline(always)]
-            |i| two_to(split(x.lane(i)).1),
+            |i| two_to(self.split(x.lane(i)).1),
         );
         let exponent = self.numerator as f64 / DEN as f64;
         L::patch(

@@ -211,26 +211,50 @@ fn four<T>(mut f: impl FnMut(usize) -> T) -> [T; AVX2_WIDTH] {
     [f(0), f(1), f(2), f(3)]
 }
 
-/// Four lanes' masks.
+/// Four lanes' masks, each lane all ones (set) or all zeros, as a vector comparison leaves them:
+/// comparisons, selects and the masks' logic then stay in vector registers (`vcmppd`,
+/// `vblendvpd`, `vandpd`). As `[bool; 4]` every comparison was unpacked into bytes and every
+/// select packed them back, about twenty scalar instructions each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Mask4(pub [bool; AVX2_WIDTH]);
+#[repr(C, align(32))]
+pub struct Mask4([i64; AVX2_WIDTH]);
+
+/// A lane of a [`Mask4`]: all ones for `true`.
+#[inline(always)]
+fn lane_mask(set: bool) -> i64 {
+    -(set as i64)
+}
+
+impl Mask4 {
+    /// The mask with lane i set where `set[i]`.
+    #[inline(always)]
+    pub fn new(set: [bool; AVX2_WIDTH]) -> Self {
+        Mask4(four(
+            #[inline(always)]
+            |i| lane_mask(set[i]),
+        ))
+    }
+}
 
 impl LaneMask for Mask4 {
     #[inline(always)]
-    fn from_fn(f: impl FnMut(usize) -> bool) -> Self {
-        Mask4(four(f))
+    fn from_fn(mut f: impl FnMut(usize) -> bool) -> Self {
+        Mask4(four(
+            #[inline(always)]
+            |i| lane_mask(f(i)),
+        ))
     }
     #[inline(always)]
     fn lane(self, i: usize) -> bool {
-        self.0[i]
+        self.0[i] != 0
     }
     #[inline(always)]
     fn all(self) -> bool {
-        self.0[0] & self.0[1] & self.0[2] & self.0[3]
+        (self.0[0] & self.0[1] & self.0[2] & self.0[3]) != 0
     }
     #[inline(always)]
     fn any(self) -> bool {
-        self.0[0] | self.0[1] | self.0[2] | self.0[3]
+        (self.0[0] | self.0[1] | self.0[2] | self.0[3]) != 0
     }
     #[inline(always)]
     fn and(self, o: Self) -> Self {
@@ -293,7 +317,12 @@ macro_rules! lanewise_compare {
         #[inline(always)]
         fn $method(self, o: Self) -> Mask4 {
             let (a, b) = (self.0, o.0);
-            Mask4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+            Mask4([
+                lane_mask(a[0] $op b[0]),
+                lane_mask(a[1] $op b[1]),
+                lane_mask(a[2] $op b[2]),
+                lane_mask(a[3] $op b[3]),
+            ])
         }
     };
 }
@@ -350,7 +379,8 @@ impl Lanes for F64x4 {
     fn select(m: Mask4, a: Self, b: Self) -> Self {
         F64x4(four(
             #[inline(always)]
-            |i| if m.0[i] { a.0[i] } else { b.0[i] },
+            // The sign bit decides, as `vblendvpd` does (a set lane is all ones).
+            |i| if m.0[i] < 0 { a.0[i] } else { b.0[i] },
         ))
     }
 }
@@ -607,10 +637,10 @@ mod tests {
         check(a.max(b), &|x, y| x.max(y));
         check(a.min(b), &|x, y| x.min(y));
         check(a.clamp(-1.0, 1.0), &|x, _| x.clamp(-1.0, 1.0));
-        assert_eq!(a.lt(b), Mask4([false, false, false, false]));
-        assert_eq!(a.ge(b), Mask4([true, true, false, true]));
-        assert_eq!(a.ne(b), Mask4([true, false, true, true]));
-        let m = Mask4([true, false, true, false]);
+        assert_eq!(a.lt(b), Mask4::new([false, false, false, false]));
+        assert_eq!(a.ge(b), Mask4::new([true, true, false, true]));
+        assert_eq!(a.ne(b), Mask4::new([true, false, true, true]));
+        let m = Mask4::new([true, false, true, false]);
         check(F64x4::select(m, a, b), &|x, y| {
             if x.is_nan() || x == 1.5 {
                 x
@@ -618,6 +648,30 @@ mod tests {
                 y
             }
         });
+    }
+
+    #[test]
+    fn mask_logic_is_the_lanes_boolean_logic() {
+        let sets = [
+            [false; 4],
+            [true; 4],
+            [true, false, false, true],
+            [false, true, true, false],
+            [false, false, false, true],
+        ];
+        for a in sets {
+            for b in sets {
+                let (ma, mb) = (Mask4::new(a), Mask4::new(b));
+                for i in 0..4 {
+                    assert_eq!(ma.and(mb).lane(i), a[i] & b[i]);
+                    assert_eq!(ma.or(mb).lane(i), a[i] | b[i]);
+                    assert_eq!(ma.not().lane(i), !a[i]);
+                    assert_eq!(Mask4::from_fn(|l| a[l]).lane(i), a[i]);
+                }
+                assert_eq!(ma.all(), a.iter().all(|&x| x));
+                assert_eq!(ma.any(), a.iter().any(|&x| x));
+            }
+        }
     }
 
     #[test]
@@ -631,11 +685,17 @@ mod tests {
             calls.set((calls.get().0, calls.get().1 + 1));
             F64x4::splat(2.0)
         };
-        assert_eq!(F64x4::branch(Mask4([true; 4]), a, b), F64x4::splat(1.0));
+        assert_eq!(
+            F64x4::branch(Mask4::new([true; 4]), a, b),
+            F64x4::splat(1.0)
+        );
         assert_eq!(calls.get(), (1, 0));
-        assert_eq!(F64x4::branch(Mask4([false; 4]), a, b), F64x4::splat(2.0));
+        assert_eq!(
+            F64x4::branch(Mask4::new([false; 4]), a, b),
+            F64x4::splat(2.0)
+        );
         assert_eq!(calls.get(), (1, 1));
-        let mixed = F64x4::branch(Mask4([true, false, false, true]), a, b);
+        let mixed = F64x4::branch(Mask4::new([true, false, false, true]), a, b);
         assert_eq!(mixed, F64x4([1.0, 2.0, 2.0, 1.0]));
         assert_eq!(calls.get(), (2, 2));
     }
@@ -651,7 +711,7 @@ mod tests {
         let patched = F64x4::patch(x.gt(F64x4::splat(0.0)), || x.sqrt(), fallback);
         assert_eq!(patched, F64x4([1.0, 10.0, 2f64.sqrt(), 20.0]));
         assert_eq!(calls.get(), 2);
-        assert_eq!(F64x4::patch(Mask4([true; 4]), || x, fallback), x);
+        assert_eq!(F64x4::patch(Mask4::new([true; 4]), || x, fallback), x);
         assert_eq!(calls.get(), 2);
         assert_eq!(f64::patch(false, || 1.0, |_| 5.0), 5.0);
         assert_eq!(f64::patch(true, || 1.0, |_| 5.0), 1.0);

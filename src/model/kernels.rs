@@ -296,24 +296,48 @@ fn two_to(k: i64) -> f64 {
     f64::from_bits(((k + EXPONENT_BIAS) as u64) << MANTISSA_BITS)
 }
 
+/// Most coefficients [`estrin`] takes: 2^ESTRIN_LEVELS.
+const ESTRIN_LEVELS: u32 = 5;
+
 /// Σ c_i t^i by Estrin's scheme: pairs c_2i + c_2i+1 t, then pairs of those in t², and so on.
-/// The loops have constant trip counts and unroll into a tree of depth ⌈log₂ N⌉.
+/// The levels are written out rather than looped over: with `N` a constant each level's loop has
+/// a constant trip count and unrolls into the tree of depth ⌈log₂ N⌉. (As a nested loop the
+/// four-lane form, four times larger before vectorization, stayed a loop in the right-hand side:
+/// the atan2 kernel's 20 coefficients cost 130 instructions of loop control and stack traffic.)
 #[inline(always)]
+#[allow(unused_assignments)] // the last level's square of t is never read
 fn estrin<L: Lanes, const N: usize>(c: &[L; N], t: L) -> L {
+    const {
+        assert!(
+            N >= 1 && N <= 1 << ESTRIN_LEVELS,
+            "estrin takes 1 to 32 coefficients"
+        )
+    };
     let mut a = *c;
     let mut len = N;
     let mut power = t;
-    while len > 1 {
-        let half = len / 2;
-        for i in 0..half {
-            a[i] = a[2 * i] + power * a[2 * i + 1];
-        }
-        if len % 2 == 1 {
-            a[half] = a[len - 1];
-        }
-        len = half + len % 2;
-        power = power * power;
+    macro_rules! level {
+        () => {
+            if len > 1 {
+                let half = len / 2;
+                for i in 0..half {
+                    a[i] = a[2 * i] + power * a[2 * i + 1];
+                }
+                if len % 2 == 1 {
+                    a[half] = a[len - 1];
+                }
+                len = half + len % 2;
+                power = power * power;
+            }
+        };
     }
+    // ESTRIN_LEVELS of them.
+    level!();
+    level!();
+    level!();
+    level!();
+    level!();
+    debug_assert_eq!(len, 1);
     a[0]
 }
 
@@ -441,8 +465,8 @@ mod tests {
             let (value, covered) = SIN_PI_POW_1_8.eval_lanes(y);
             for l in 0..4 {
                 match SIN_PI_POW_1_8.eval(at(l).abs()) {
-                    Some(v) => assert!(covered.0[l] && value.0[l].to_bits() == v.to_bits()),
-                    None => assert!(!covered.0[l]),
+                    Some(v) => assert!(covered.lane(l) && value.0[l].to_bits() == v.to_bits()),
+                    None => assert!(!covered.lane(l)),
                 }
             }
         }
@@ -450,7 +474,7 @@ mod tests {
 
     #[test]
     fn estrin_sums_every_coefficient_once() {
-        // Σ (1 + i) t^i for lengths 1 to 18 (odd and even, each depth of the tree) against
+        // Σ (1 + i) t^i for lengths 1 to 32 (odd and even, each depth of the tree) against
         // Horner's rule, at a t where every term counts.
         fn check<const N: usize>() {
             let mut c = [0.0; N];
@@ -470,6 +494,9 @@ mod tests {
         check::<16>();
         check::<17>();
         check::<18>();
+        check::<20>();
+        check::<31>();
+        check::<32>();
     }
 
     #[test]

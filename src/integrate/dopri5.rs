@@ -3,7 +3,9 @@
 
 use super::dense::DopriDense;
 use super::events::kink_in_step;
-use super::{combine, IntegratorSettings, OdeSystem, Step, StepStats, Stepper, StopReason};
+use super::{
+    combine, for_each_index, IntegratorSettings, OdeSystem, Step, StepStats, Stepper, StopReason,
+};
 use crate::lanes::Lanes;
 
 const A21: f64 = 1.0 / 5.0;
@@ -183,22 +185,28 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
     let c = L::splat;
     let mut inv_scale = [L::splat(0.0); N];
     let mut err_early = [L::splat(0.0); N];
-    for i in 0..N {
-        inv_scale[i] = L::splat(1.0) / (atol + rtol * y[i].abs().max(y1[i].abs()));
-        err_early[i] = h
-            * (c(E1) * k[0][i]
-                + c(E3) * k[2][i]
-                + c(E4) * k[3][i]
-                + c(E5) * k[4][i]
-                + c(E6) * k[5][i]);
-    }
+    for_each_index::<N>(
+        #[inline(always)]
+        |i| {
+            inv_scale[i] = L::splat(1.0) / (atol + rtol * y[i].abs().max(y1[i].abs()));
+            err_early[i] = h
+                * (c(E1) * k[0][i]
+                    + c(E3) * k[2][i]
+                    + c(E4) * k[3][i]
+                    + c(E5) * k[4][i]
+                    + c(E6) * k[5][i]);
+        },
+    );
     rhs(&y1, &mut k[6]);
     let h_e7 = h * c(E7);
     let mut squares = [L::splat(0.0); N];
-    for i in 0..N {
-        let scaled = (err_early[i] + h_e7 * k[6][i]) * inv_scale[i];
-        squares[i] = scaled * scaled;
-    }
+    for_each_index::<N>(
+        #[inline(always)]
+        |i| {
+            let scaled = (err_early[i] + h_e7 * k[6][i]) * inv_scale[i];
+            squares[i] = scaled * scaled;
+        },
+    );
     (y1, tree_sum(&squares) * c(1.0 / N as f64))
 }
 

@@ -314,15 +314,37 @@ fn combine<L: Lanes, const N: usize, const M: usize>(
     let (c_last, k_last) = terms[M - 1];
     let h_last = h * L::splat(c_last);
     let mut out = *y;
-    for i in 0..N {
-        if M > 1 {
-            let mut acc = L::splat(0.0);
-            for (c, k) in &terms[..M - 1] {
-                acc = acc + L::splat(*c) * k[i];
+    for_each_index::<N>(
+        #[inline(always)]
+        |i| {
+            if M > 1 {
+                let mut acc = L::splat(0.0);
+                for (c, k) in &terms[..M - 1] {
+                    acc = acc + L::splat(*c) * k[i];
+                }
+                out[i] = out[i] + h * acc;
             }
-            out[i] = out[i] + h * acc;
-        }
-        out[i] = out[i] + h_last * k_last[i];
-    }
+            out[i] = out[i] + h_last * k_last[i];
+        },
+    );
     out
+}
+
+/// `f(i)` for i = 0, 1, …, N − 1 in order, four indices per loop turn. LLVM leaves the four-lane
+/// form of a plain loop over the components rolled (its body is four times larger before
+/// vectorization), and there the loop control cost a fifth of the stage arithmetic.
+#[inline(always)]
+pub(crate) fn for_each_index<const N: usize>(mut f: impl FnMut(usize)) {
+    let mut i = 0;
+    while i + 4 <= N {
+        f(i);
+        f(i + 1);
+        f(i + 2);
+        f(i + 3);
+        i += 4;
+    }
+    while i < N {
+        f(i);
+        i += 1;
+    }
 }

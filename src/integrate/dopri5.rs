@@ -314,7 +314,8 @@ impl<const N: usize> Dopri5<N> {
     }
 
     /// The stages a trial fills (`[0]` = f at its start), for the lane stepper, which computes
-    /// them elsewhere and hands them over before [`Self::judge`].
+    /// them elsewhere and hands over `[6]` before [`Self::judge`], the rest only when a dense
+    /// output needs them.
     #[inline]
     pub(crate) fn stages_mut(&mut self) -> &mut DopriStages<N> {
         &mut self.stages
@@ -323,6 +324,8 @@ impl<const N: usize> Dopri5<N> {
     /// The step control's verdict on a trial of size `h_s` from (`t_s`, `y`) whose stages are in
     /// `self.stages`: the accepted step, the failure that ends the integration, or `None` to try
     /// again (with the next size set). Counts the trial's right-hand sides and any rejection.
+    /// `self.stages[6]` must hold the trial's last stage; `complete_stages` fills the others
+    /// where the caller left them out, and runs only when the kink check needs the dense output.
     /// The scalar stepper and the lane stepper both decide through this, so a member's steps do
     /// not depend on which ran it.
     #[inline]
@@ -334,12 +337,15 @@ impl<const N: usize> Dopri5<N> {
         trial: &DopriStep<N>,
         h_s: f64,
         stats: &mut StepStats,
+        complete_stages: impl FnOnce(&mut DopriStages<N>),
     ) -> Option<Result<Step<N>, StopReason>> {
         stats.rhs_evaluations += 6;
         // The mean square of the scaled error: ≤ 1 exactly when the RMS norm is.
         let err_ms = trial.error_mean_square;
         if let Some(kink_step_s) = self.kink_step_s.filter(|_| err_ms.is_finite()) {
-            if let Some(h_redo) = self.kink_redo(sys, t_s, y, trial, h_s, kink_step_s) {
+            if let Some(h_redo) =
+                self.kink_redo(sys, t_s, y, trial, h_s, kink_step_s, complete_stages)
+            {
                 stats.rejected += 1;
                 self.h_s = h_redo;
                 self.last_rejected = true;
@@ -403,14 +409,18 @@ impl<const N: usize> Dopri5<N> {
         trial: &DopriStep<N>,
         h_s: f64,
         kink_step_s: f64,
+        complete_stages: impl FnOnce(&mut DopriStages<N>),
     ) -> Option<f64> {
         let theta_tolerance = KINK_LOCATION_TOLERANCE * kink_step_s / h_s;
-        let stages = &self.stages;
+        let stages = &mut self.stages;
         let theta = kink_in_step(
             sys,
             self.kink_g,
             &trial.y1,
-            || DopriDense::new(stages, y, &trial.y1, h_s),
+            || {
+                complete_stages(stages);
+                DopriDense::new(stages, y, &trial.y1, h_s)
+            },
             theta_tolerance,
         )?;
         let to_kink = theta * h_s;
@@ -445,7 +455,8 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
             let h_s = self.trial_size(t_s, t_end_s);
             self.stages[0] = *f;
             let trial = dopri_step(sys, y, &mut self.stages, h_s, self.rtol, self.atol);
-            if let Some(verdict) = self.judge(sys, t_s, y, &trial, h_s, stats) {
+            // The trial filled every stage.
+            if let Some(verdict) = self.judge(sys, t_s, y, &trial, h_s, stats, |_| ()) {
                 return verdict;
             }
         }

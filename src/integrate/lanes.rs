@@ -3,14 +3,16 @@
 //!
 //! Every trial round computes one trial for each live lane with the lane right-hand side
 //! ([`OdeSystem::rhs_x4`]) and the lane form of the trial ([`dopri_trial`]), the same IEEE
-//! operations in the same order as one member's trial. Each lane's stages and result then go to
-//! that member's own [`Dopri5`] step control ([`Dopri5::judge`]) and, when accepted, to its
-//! [`Member`]: the scalar driver's code, lane by lane. So a member's bits do not depend on its
+//! operations in the same order as one member's trial. Each lane's result and last stage then go
+//! to that member's own [`Dopri5`] step control ([`Dopri5::judge`]) and, when accepted, to its
+//! [`Member`]: the scalar driver's code, lane by lane. The other six stages stay in the lanes
+//! unless a dense output needs them (a kink or a depth plane inside the step): copying all seven
+//! out for every lane trial was half of the driver's instructions. So a member's bits do not depend on its
 //! lane, its lane-mates, or whether it ran here at all. A lane whose member stops is refilled
 //! from the queue at once; only when the queue is empty do lanes idle (they then recompute a
 //! live lane's trial, whose result is dropped).
 
-use super::dopri5::{dopri_trial, Dopri5, DopriStep};
+use super::dopri5::{dopri_trial, Dopri5, DopriStages, DopriStep};
 use super::{
     IntegrationOutcome, IntegratorSettings, Member, OdeSystem, StepObserver, StopSettings,
 };
@@ -114,12 +116,19 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
         for (l, slot) in lanes.iter_mut().enumerate() {
             let Some(lane) = slot else { continue };
             occupancy.live_lane_trials += 1;
-            let stages = lane.stepper.stages_mut();
-            for (stage, lane_stage) in stages.iter_mut().zip(&k) {
-                for i in 0..N {
-                    stage[i] = lane_stage[i].0[l];
-                }
+            // The step control always needs the last stage (the next step's f); the others only
+            // for a dense output (a kink or a depth plane inside the step), so they are copied
+            // out of the lanes only then.
+            for i in 0..N {
+                lane.stepper.stages_mut()[6][i] = k[6][i].0[l];
             }
+            let complete_stages = |stages: &mut DopriStages<N>| {
+                for (stage, lane_stage) in stages[..6].iter_mut().zip(&k) {
+                    for i in 0..N {
+                        stage[i] = lane_stage[i].0[l];
+                    }
+                }
+            };
             let mut trial = DopriStep {
                 y1: [0.0; N],
                 error_mean_square: err_ms.0[l],
@@ -135,10 +144,16 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
                 &trial,
                 h[l],
                 &mut member.stats,
+                complete_stages,
             ) {
                 None => None,
                 Some(Err(failure)) => Some(failure),
-                Some(Ok(step)) => member.accept(sys, &lane.stepper, step, max_steps, stop),
+                Some(Ok(step)) => {
+                    if member.crosses_a_depth(sys, &step.y1) {
+                        complete_stages(lane.stepper.stages_mut());
+                    }
+                    member.accept(sys, &lane.stepper, step, max_steps, stop)
+                }
             };
             if let Some(reason) = stopped {
                 let lane = slot.take().expect("a live lane");

@@ -238,6 +238,13 @@ impl<'a, const N: usize, O: StepObserver<N>> Member<'a, N, O> {
         }
     }
 
+    /// Whether the step to `y1` crosses the next depth plane: then [`Self::accept`] asks the
+    /// stepper for its dense output.
+    #[inline]
+    pub(crate) fn crosses_a_depth<S: OdeSystem<N>>(&self, sys: &S, y1: &[f64; N]) -> bool {
+        self.planes.crossed_by(sys, y1)
+    }
+
     /// Take an accepted step: its depth crossings, the new state, the stops. `Some` when the
     /// member stops here (the step limit included: no further step may be taken).
     pub(crate) fn accept<S: OdeSystem<N>, T: Stepper<N>>(

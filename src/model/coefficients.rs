@@ -6,7 +6,8 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_2_PI, FRAC_PI_2, PI};
 
 use super::kernels::{
-    exp_lanes, sin_pi_lanes, POW_0_2, POW_0_7, POW_1_8, SIN_2PI_POW_0_7, SIN_PI_POW_1_8,
+    exp_lanes, sin_pi_lanes, PiecewiseSine, POW_0_2, POW_0_7, POW_1_8, SIN_2PI_POW_0_7,
+    SIN_PI_POW_1_8,
 };
 use crate::lanes::{LaneMask, Lanes};
 
@@ -135,11 +136,40 @@ fn sin_theta2<L: Lanes>(alpha: L) -> L {
     )
 }
 
-/// α (rad) that the nose-first side of the law (α ≤ π/2) evaluates for lanes past broadside, and
-/// the tail-first side for lanes before it: mid-range of each side's fused sine (2α/π = 1/2 and
-/// 2α/π − 1 = 1/2). Their results are discarded; see `paper_coefficient_terms`.
-const NOSE_FIRST_STAND_IN_RAD: f64 = std::f64::consts::FRAC_PI_4;
-const TAIL_FIRST_STAND_IN_RAD: f64 = 3.0 * std::f64::consts::FRAC_PI_4;
+/// sin θ1 on the nose-first lanes (`nose_first`) and sin θ2 on the others, by one fused-sine
+/// evaluation in which each lane gathers its own side's coefficients (both kernels cover the
+/// same range of their argument), with the power-then-sine path for the lanes neither covers:
+/// each lane gets the bits of [`sin_theta1`] or [`sin_theta2`] alone. For lanes that disagree
+/// about broadside; costs one side's evaluation instead of both.
+#[inline(always)]
+fn sin_theta_either<L: Lanes>(alpha: L, nose_first: L::Mask) -> L {
+    let y = alpha * L::splat(FRAC_2_PI);
+    let x = L::select(nose_first, y, y - L::splat(1.0));
+    let (fused, covered) = PiecewiseSine::eval_lanes_from(
+        #[inline(always)]
+        |i| {
+            if nose_first.lane(i) {
+                &SIN_PI_POW_1_8
+            } else {
+                &SIN_2PI_POW_0_7
+            }
+        },
+        x,
+    );
+    L::patch(
+        covered,
+        #[inline(always)]
+        || fused,
+        |i| {
+            let a = alpha.lane(i);
+            if nose_first.lane(i) {
+                sin_pi_lanes(theta1_over_pi(a))
+            } else {
+                sin_pi_lanes(theta2_over_pi(a))
+            }
+        },
+    )
+}
 
 /// The paper's eqs 8-10 at attack angle `alpha` (rad, in [0, π]), Reynolds ratio q_R = Re/Re*
 /// and rotation rate Ω (A6), with the fit multipliers applied.
@@ -225,29 +255,13 @@ pub fn paper_coefficient_terms<L: Lanes>(
     let d = alpha - L::splat(FRAC_PI_2);
     let gauss = exp_lanes(L::splat(-CD_BROADSIDE_WIDTH) * d * d);
     let nose_first = alpha.le(L::splat(FRAC_PI_2));
-    // When lanes disagree both sides run on all four; a lane's value from the side it does not
-    // take is discarded, so it is given a stand-in α that keeps that side on its fused kernel
-    // (its own α would send θ2's power to x = 0 and θ1's sine past 2π, both slow per-lane libm
-    // fallbacks). A lane on the side keeps its own α: the same bits as alone.
-    let sine = L::branch(
-        nose_first,
-        #[inline(always)]
-        || {
-            sin_theta1(L::select(
-                nose_first,
-                alpha,
-                L::splat(NOSE_FIRST_STAND_IN_RAD),
-            ))
-        },
-        #[inline(always)]
-        || {
-            sin_theta2(L::select(
-                nose_first,
-                L::splat(TAIL_FIRST_STAND_IN_RAD),
-                alpha,
-            ))
-        },
-    );
+    let sine = if nose_first.all() {
+        sin_theta1(alpha)
+    } else if !nose_first.any() {
+        sin_theta2(alpha)
+    } else {
+        sin_theta_either(alpha, nose_first)
+    };
     let cl_per_sine = L::select(nose_first, L::splat(CL_NOSE) * q_r_02, L::splat(CL_TAIL));
     let cl_steady = L::branch(
         nose_first.or(spinning.not()),

@@ -190,17 +190,34 @@ impl<const N: usize, const PIECES: usize> PiecewiseSine<N, PIECES> {
     /// others' values are meaningless). Each lane gathers its own piece's coefficients.
     #[inline(always)]
     pub fn eval_lanes<L: Lanes>(&self, x: L) -> (L, L::Mask) {
-        let low_bits = ((self.low_binade + EXPONENT_BIAS) as u64) << MANTISSA_BITS;
+        Self::eval_lanes_from(
+            #[inline(always)]
+            |_| self,
+            x,
+        )
+    }
+
+    /// [`Self::eval_lanes`] with each lane i evaluating the kernel `table(i)`: lanes that need
+    /// different sines of a power (the law's θ1 and θ2 sides) share one gather and one
+    /// polynomial, and each gets the bits its own kernel gives it alone.
+    #[inline(always)]
+    pub fn eval_lanes_from<'t, L: Lanes>(table: impl Fn(usize) -> &'t Self, x: L) -> (L, L::Mask)
+    where
+        Self: 't,
+    {
         // The table has a piece for every 2^PIECE_BITS-th of each binade from 2^low to 1, so one
         // unsigned comparison rejects x < 2^low, x ≥ 1, negatives and NaN.
-        let piece = |x: f64| (x.to_bits().wrapping_sub(low_bits) >> PIECE_SHIFT) as usize;
+        let piece = |i: usize| {
+            let low_bits = ((table(i).low_binade + EXPONENT_BIAS) as u64) << MANTISSA_BITS;
+            (x.lane(i).to_bits().wrapping_sub(low_bits) >> PIECE_SHIFT) as usize
+        };
         let covered = L::Mask::from_fn(
             #[inline(always)]
-            |i| piece(x.lane(i)) < PIECES,
+            |i| piece(i) < PIECES,
         );
         // An uncovered lane reads piece 0 (its value is discarded).
         let piece_of = |i: usize| {
-            let p = piece(x.lane(i));
+            let p = piece(i);
             if p < PIECES {
                 p
             } else {
@@ -211,7 +228,7 @@ impl<const N: usize, const PIECES: usize> PiecewiseSine<N, PIECES> {
         for (c, coefficient) in coefficients.iter_mut().enumerate() {
             *coefficient = L::from_fn(
                 #[inline(always)]
-                |i| self.pieces[piece_of(i)][c],
+                |i| table(i).pieces[piece_of(i)][c],
             );
         }
         // The centre keeps x's sign, exponent and top PIECE_BITS mantissa bits and sets the next
@@ -465,6 +482,21 @@ mod tests {
             let (value, covered) = SIN_PI_POW_1_8.eval_lanes(y);
             for l in 0..4 {
                 match SIN_PI_POW_1_8.eval(at(l).abs()) {
+                    Some(v) => assert!(covered.lane(l) && value.0[l].to_bits() == v.to_bits()),
+                    None => assert!(!covered.lane(l)),
+                }
+            }
+            // Lanes on different kernels (θ1's and θ2's sines), in every pattern over the offsets.
+            let table = |l: usize| {
+                if (offset >> l) & 1 == 1 {
+                    &SIN_PI_POW_1_8
+                } else {
+                    &SIN_2PI_POW_0_7
+                }
+            };
+            let (value, covered) = PiecewiseSine::eval_lanes_from(table, y);
+            for l in 0..4 {
+                match table(l).eval(at(l).abs()) {
                     Some(v) => assert!(covered.lane(l) && value.0[l].to_bits() == v.to_bits()),
                     None => assert!(!covered.lane(l)),
                 }

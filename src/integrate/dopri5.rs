@@ -78,6 +78,8 @@ const NON_FINITE_FACTOR: f64 = 0.1;
 /// read them: a trial moves no stage.
 #[derive(Debug, Clone, Copy)]
 pub struct DopriStep<const N: usize> {
+    /// The trial's size (s).
+    pub h_s: f64,
     pub y1: [f64; N],
     pub error_mean_square: f64,
 }
@@ -129,6 +131,7 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
         atol,
     );
     DopriStep {
+        h_s: h,
         y1,
         error_mean_square,
     }
@@ -321,7 +324,7 @@ impl<const N: usize> Dopri5<N> {
         &mut self.stages
     }
 
-    /// The step control's verdict on a trial of size `h_s` from (`t_s`, `y`) whose stages are in
+    /// The step control's verdict on a trial from (`t_s`, `y`) whose stages are in
     /// `self.stages`: the accepted step, the failure that ends the integration, or `None` to try
     /// again (with the next size set). Counts the trial's right-hand sides and any rejection.
     /// `self.stages[6]` must hold the trial's last stage; `complete_stages` fills the others
@@ -335,17 +338,15 @@ impl<const N: usize> Dopri5<N> {
         t_s: f64,
         y: &[f64; N],
         trial: &DopriStep<N>,
-        h_s: f64,
         stats: &mut StepStats,
         complete_stages: impl FnOnce(&mut DopriStages<N>),
     ) -> Option<Result<Step<N>, StopReason>> {
+        let h_s = trial.h_s;
         stats.rhs_evaluations += 6;
         // The mean square of the scaled error: ≤ 1 exactly when the RMS norm is.
         let err_ms = trial.error_mean_square;
         if let Some(kink_step_s) = self.kink_step_s.filter(|_| err_ms.is_finite()) {
-            if let Some(h_redo) =
-                self.kink_redo(sys, t_s, y, trial, h_s, kink_step_s, complete_stages)
-            {
+            if let Some(h_redo) = self.kink_redo(sys, t_s, y, trial, kink_step_s, complete_stages) {
                 stats.rejected += 1;
                 self.h_s = h_redo;
                 self.last_rejected = true;
@@ -396,7 +397,7 @@ impl<const N: usize> Dopri5<N> {
         }))
     }
 
-    /// A trial of size `h_s` from `t_s` that crosses a kink is redone so that the kink is crossed
+    /// A trial from `t_s` that crosses a kink is redone so that the kink is crossed
     /// by one short step centred on it, whatever its (there unreliable) error estimate says:
     /// returns the size of the redo, or `None` when this trial is the step that crosses it (then
     /// remembered) or crosses none.
@@ -407,10 +408,10 @@ impl<const N: usize> Dopri5<N> {
         t_s: f64,
         y: &[f64; N],
         trial: &DopriStep<N>,
-        h_s: f64,
         kink_step_s: f64,
         complete_stages: impl FnOnce(&mut DopriStages<N>),
     ) -> Option<f64> {
+        let h_s = trial.h_s;
         let theta_tolerance = KINK_LOCATION_TOLERANCE * kink_step_s / h_s;
         let stages = &mut self.stages;
         let theta = kink_in_step(
@@ -456,7 +457,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
             self.stages[0] = *f;
             let trial = dopri_step(sys, y, &mut self.stages, h_s, self.rtol, self.atol);
             // The trial filled every stage.
-            if let Some(verdict) = self.judge(sys, t_s, y, &trial, h_s, stats, |_| ()) {
+            if let Some(verdict) = self.judge(sys, t_s, y, &trial, stats, |_| ()) {
                 return verdict;
             }
         }

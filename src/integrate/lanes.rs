@@ -119,8 +119,8 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
             // The step control always needs the last stage (the next step's f); the others only
             // for a dense output (a kink or a depth plane inside the step), so they are copied
             // out of the lanes only then.
-            for i in 0..N {
-                lane.stepper.stages_mut()[6][i] = k[6][i].0[l];
+            for (stage, lanes_stage) in lane.stepper.stages_mut()[6].iter_mut().zip(&k[6]) {
+                *stage = lanes_stage.0[l];
             }
             let complete_stages = |stages: &mut DopriStages<N>| {
                 for (stage, lane_stage) in stages[..6].iter_mut().zip(&k) {
@@ -130,11 +130,12 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
                 }
             };
             let mut trial = DopriStep {
+                h_s: h[l],
                 y1: [0.0; N],
                 error_mean_square: err_ms.0[l],
             };
-            for i in 0..N {
-                trial.y1[i] = y1[i].0[l];
+            for (y1_i, lanes_y1_i) in trial.y1.iter_mut().zip(&y1) {
+                *y1_i = lanes_y1_i.0[l];
             }
             let member = &mut lane.member;
             let stopped = match lane.stepper.judge(
@@ -142,7 +143,6 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
                 member.t_s,
                 &member.y,
                 &trial,
-                h[l],
                 &mut member.stats,
                 complete_stages,
             ) {

@@ -355,3 +355,25 @@ pub(crate) fn for_each_index<const N: usize>(mut f: impl FnMut(usize)) {
         i += 1;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::for_each_index;
+
+    #[test]
+    fn for_each_index_visits_every_component_once_in_order() {
+        fn visited<const N: usize>() -> Vec<usize> {
+            let mut seen = Vec::new();
+            for_each_index::<N>(|i| seen.push(i));
+            seen
+        }
+        // Below, at and past multiples of the four-per-turn unrolling, and the model's 13.
+        assert_eq!(visited::<0>(), Vec::<usize>::new());
+        assert_eq!(visited::<1>(), vec![0]);
+        assert_eq!(visited::<3>(), vec![0, 1, 2]);
+        assert_eq!(visited::<4>(), vec![0, 1, 2, 3]);
+        assert_eq!(visited::<5>(), vec![0, 1, 2, 3, 4]);
+        assert_eq!(visited::<8>(), (0..8).collect::<Vec<_>>());
+        assert_eq!(visited::<13>(), (0..13).collect::<Vec<_>>());
+    }
+}

@@ -119,8 +119,20 @@ fn sin_theta1<L: Lanes>(alpha: L) -> L {
         #[inline(always)]
         || fused,
         #[inline(always)]
-        || sin_pi_lanes(theta1_over_pi(alpha)),
+        || sin_theta1_by_power(alpha),
     )
+}
+
+/// sin θ1 as the power and then the sine: where the fused kernel has no piece.
+#[inline(always)]
+fn sin_theta1_by_power<L: Lanes>(alpha: L) -> L {
+    sin_pi_lanes(theta1_over_pi(alpha))
+}
+
+/// sin θ2 as the power and then the sine.
+#[inline(always)]
+fn sin_theta2_by_power<L: Lanes>(alpha: L) -> L {
+    sin_pi_lanes(theta2_over_pi(alpha))
 }
 
 /// sin θ2 = sin(2π (2α/π − 1)^0.7), the same way (2α/π − 1 ∈ [2⁻¹⁰, 1)).
@@ -132,7 +144,7 @@ fn sin_theta2<L: Lanes>(alpha: L) -> L {
         #[inline(always)]
         || fused,
         #[inline(always)]
-        || sin_pi_lanes(theta2_over_pi(alpha)),
+        || sin_theta2_by_power(alpha),
     )
 }
 
@@ -161,11 +173,10 @@ fn sin_theta_either<L: Lanes>(alpha: L, nose_first: L::Mask) -> L {
         #[inline(always)]
         || fused,
         |i| {
-            let a = alpha.lane(i);
             if nose_first.lane(i) {
-                sin_pi_lanes(theta1_over_pi(a))
+                sin_theta1_by_power(alpha.lane(i))
             } else {
-                sin_pi_lanes(theta2_over_pi(a))
+                sin_theta2_by_power(alpha.lane(i))
             }
         },
     )

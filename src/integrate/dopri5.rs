@@ -4,7 +4,8 @@
 use super::dense::DopriDense;
 use super::events::kink_in_step;
 use super::{
-    combine, for_each_index, IntegratorSettings, OdeSystem, Step, StepStats, Stepper, StopReason,
+    combine, for_each_index, IntegratorSettings, KinkAtEnds, OdeSystem, Step, StepStats, Stepper,
+    StopReason,
 };
 use crate::lanes::Lanes;
 
@@ -84,6 +85,15 @@ pub struct DopriStep<const N: usize> {
     pub error_mean_square: f64,
 }
 
+/// Where the step control takes the kink function at a trial's end from.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum KinkAtEnd {
+    /// Evaluated by [`Dopri5::judge`] where it needs it (one member).
+    Evaluate,
+    /// Already evaluated, with the trials of the other lanes (`None`: the system has no kink).
+    Given(Option<KinkAtEnds>),
+}
+
 /// The seven stage derivatives of a DP5(4) step: `[0]` = f(y) (given; FSAL from the step
 /// before), `[1..6]` the inner stages, `[6]` = f(y1).
 pub type DopriStages<const N: usize> = [[f64; N]; 7];
@@ -93,8 +103,18 @@ pub type DopriStages<const N: usize> = [[f64; N]; 7];
 /// last stage to the next trial's first).
 #[inline(always)]
 fn tree_sum<L: Lanes, const N: usize>(v: &[L; N]) -> L {
-    let mut level = *v;
-    let mut n = N;
+    if N == 0 {
+        return L::splat(0.0);
+    }
+    // The first level reads `v` itself: a copy of it cost a `memcpy` call on four lanes.
+    let mut level = [L::splat(0.0); N];
+    for i in 0..N / 2 {
+        level[i] = v[2 * i] + v[2 * i + 1];
+    }
+    if N % 2 == 1 {
+        level[N / 2] = v[N - 1];
+    }
+    let mut n = N.div_ceil(2);
     while n > 1 {
         let half = n / 2;
         for i in 0..half {
@@ -105,11 +125,7 @@ fn tree_sum<L: Lanes, const N: usize>(v: &[L; N]) -> L {
         }
         n = n.div_ceil(2);
     }
-    if N == 0 {
-        L::splat(0.0)
-    } else {
-        level[0]
-    }
+    level[0]
 }
 
 /// One trial step of size `h` from `y`, with `k[0]` = f(y) given; fills `k[1..7]`.
@@ -122,10 +138,12 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
     rtol: f64,
     atol: f64,
 ) -> DopriStep<N> {
-    let (y1, error_mean_square) = dopri_trial(
+    let mut y1 = [0.0; N];
+    let error_mean_square = dopri_trial(
         |y, out: &mut [f64; N]| *out = sys.rhs(y),
         y,
         k,
+        &mut y1,
         h,
         rtol,
         atol,
@@ -138,16 +156,18 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
 }
 
 /// [`dopri_step`] lane by lane, over any right-hand side of the lane type: the 5th-order
-/// solution and the error's mean square of each lane. One member is `L = f64`.
+/// solution of each lane into `y1` (written in place: returned, four lanes' solution was one
+/// more `memcpy` call) and the error's mean square of each lane. One member is `L = f64`.
 #[inline(always)]
 pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
     rhs: impl Fn(&[L; N], &mut [L; N]),
     y: &[L; N],
     k: &mut [[L; N]; 7],
+    y1: &mut [L; N],
     h: L,
     rtol: f64,
     atol: f64,
-) -> ([L; N], L) {
+) -> L {
     let stage = combine(y, h, [(A21, &k[0])]);
     rhs(&stage, &mut k[1]);
     let stage = combine(y, h, [(A31, &k[0]), (A32, &k[1])]);
@@ -172,7 +192,7 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
         ],
     );
     rhs(&stage, &mut k[5]);
-    let y1 = combine(
+    *y1 = combine(
         y,
         h,
         [
@@ -200,7 +220,7 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
                     + c(E6) * k[5][i]);
         },
     );
-    rhs(&y1, &mut k[6]);
+    rhs(y1, &mut k[6]);
     let h_e7 = h * c(E7);
     let mut squares = [L::splat(0.0); N];
     for_each_index::<N>(
@@ -210,7 +230,7 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
             squares[i] = scaled * scaled;
         },
     );
-    (y1, tree_sum(&squares) * c(1.0 / N as f64))
+    tree_sum(&squares) * c(1.0 / N as f64)
 }
 
 /// The PI step-size controller (Gustafsson; Hairer & Wanner II.4), on the mean square of the
@@ -329,15 +349,18 @@ impl<const N: usize> Dopri5<N> {
     /// again (with the next size set). Counts the trial's right-hand sides and any rejection.
     /// `self.stages[6]` must hold the trial's last stage; `complete_stages` fills the others
     /// where the caller left them out, and runs only when the kink check needs the dense output.
-    /// The scalar stepper and the lane stepper both decide through this, so a member's steps do
-    /// not depend on which ran it.
+    /// `kink_at_end` says where the kink function at the trial's end comes from. The scalar
+    /// stepper and the lane stepper both decide through this, so a member's steps do not depend
+    /// on which ran it.
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn judge<S: OdeSystem<N>>(
         &mut self,
         sys: &S,
         t_s: f64,
         y: &[f64; N],
         trial: &DopriStep<N>,
+        kink_at_end: KinkAtEnd,
         stats: &mut StepStats,
         complete_stages: impl FnOnce(&mut DopriStages<N>),
     ) -> Option<Result<Step<N>, StopReason>> {
@@ -346,7 +369,13 @@ impl<const N: usize> Dopri5<N> {
         // The mean square of the scaled error: ≤ 1 exactly when the RMS norm is.
         let err_ms = trial.error_mean_square;
         if let Some(kink_step_s) = self.kink_step_s.filter(|_| err_ms.is_finite()) {
-            if let Some(h_redo) = self.kink_redo(sys, t_s, y, trial, kink_step_s, complete_stages) {
+            let g1 = match kink_at_end {
+                KinkAtEnd::Evaluate => sys.kink_function(&trial.y1),
+                KinkAtEnd::Given(ends) => ends.map(|e| e.computed),
+            };
+            if let Some(h_redo) =
+                self.kink_redo(sys, t_s, y, trial, g1, kink_step_s, complete_stages)
+            {
                 stats.rejected += 1;
                 self.h_s = h_redo;
                 self.last_rejected = true;
@@ -388,7 +417,16 @@ impl<const N: usize> Dopri5<N> {
             sys.project(&mut y1);
         }
         if self.kink_g.is_some() {
-            self.kink_g = sys.kink_function(&y1);
+            self.kink_g = match kink_at_end {
+                KinkAtEnd::Evaluate => sys.kink_function(&y1),
+                KinkAtEnd::Given(ends) => ends.map(|e| {
+                    if self.project {
+                        e.projected
+                    } else {
+                        e.computed
+                    }
+                }),
+            };
         }
         Some(Ok(Step {
             h_s,
@@ -402,12 +440,14 @@ impl<const N: usize> Dopri5<N> {
     /// returns the size of the redo, or `None` when this trial is the step that crosses it (then
     /// remembered) or crosses none.
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn kink_redo<S: OdeSystem<N>>(
         &mut self,
         sys: &S,
         t_s: f64,
         y: &[f64; N],
         trial: &DopriStep<N>,
+        g1: Option<f64>,
         kink_step_s: f64,
         complete_stages: impl FnOnce(&mut DopriStages<N>),
     ) -> Option<f64> {
@@ -417,7 +457,7 @@ impl<const N: usize> Dopri5<N> {
         let theta = kink_in_step(
             sys,
             self.kink_g,
-            &trial.y1,
+            g1,
             || {
                 complete_stages(stages);
                 DopriDense::new(stages, y, &trial.y1, h_s)
@@ -457,7 +497,8 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
             self.stages[0] = *f;
             let trial = dopri_step(sys, y, &mut self.stages, h_s, self.rtol, self.atol);
             // The trial filled every stage.
-            if let Some(verdict) = self.judge(sys, t_s, y, &trial, stats, |_| ()) {
+            let verdict = self.judge(sys, t_s, y, &trial, KinkAtEnd::Evaluate, stats, |_| ());
+            if let Some(verdict) = verdict {
                 return verdict;
             }
         }

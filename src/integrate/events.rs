@@ -87,18 +87,18 @@ impl<'a, const N: usize> DepthPlanes<'a, N> {
 
 /// θ ∈ (0, 1) where the system's kink function changes sign inside a trial step, or `None` when
 /// the trial does not cross a kink. `g0` is the kink function at the trial's start (computed once
-/// per accepted step rather than per trial), `y1` the trial's end; `dense` builds the trial's
+/// per accepted step rather than per trial), `g1` at the trial's end; `dense` builds the trial's
 /// dense output, only when the ends bracket a kink. θ is located to within `theta_tolerance`.
 #[inline]
 pub fn kink_in_step<const N: usize, S: OdeSystem<N>, D: DenseOutput<N>>(
     sys: &S,
     g0: Option<f64>,
-    y1: &[f64; N],
+    g1: Option<f64>,
     dense: impl FnOnce() -> D,
     theta_tolerance: f64,
 ) -> Option<f64> {
     let g0 = g0?;
-    let g1 = sys.kink_function(y1)?;
+    let g1 = g1?;
     // Opposite signs; NaN (a failing state) is left to the finiteness checks.
     if g0 * g1 >= 0.0 || g0.is_nan() || g1.is_nan() {
         return None;

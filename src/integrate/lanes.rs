@@ -12,11 +12,12 @@
 //! refilled from the queue at once; only when the queue is empty do lanes idle (they then
 //! recompute a live lane's trial, whose result is dropped).
 
-use super::dopri5::{dopri_trial, Dopri5, DopriStages, DopriStep};
+use super::dopri5::{dopri_trial, Dopri5, DopriStages, DopriStep, KinkAtEnd};
 use super::{
-    IntegrationOutcome, IntegratorSettings, Member, OdeSystem, StepObserver, StopSettings,
+    IntegrationOutcome, IntegratorSettings, KinkAtEnds, Member, OdeSystem, StepObserver,
+    StopSettings,
 };
-use crate::lanes::{Avx2, F64x4, AVX2_WIDTH};
+use crate::lanes::{Avx2, F64x4, LaneMask, Lanes, Mask4, AVX2_WIDTH};
 
 /// Occupancy of the lanes over one lane integration: how many trial rounds ran and how many lane
 /// trials of them belonged to a live member (the rest were idle lanes at the end of the queue).
@@ -77,9 +78,19 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
     // The lanes' states and stages, component-major, kept across rounds (no per-round zeroing).
     let mut y = [F64x4([0.0; AVX2_WIDTH]); N];
     let mut k = [[F64x4([0.0; AVX2_WIDTH]); N]; 7];
+    let mut y1 = [F64x4([0.0; AVX2_WIDTH]); N];
+    // Whether a lane's `y` and `k[0]` hold its member's state and derivative. They stay there
+    // between rounds (a rejected trial leaves both, an accepted one is written back below), so
+    // only a lane that takes a new member, or idles, loads them from a member: loading all four
+    // every round was a sixth of the driver's instructions.
+    let mut loaded = [false; AVX2_WIDTH];
     loop {
         // Refill: every empty lane takes the next member that needs a step.
-        for lane in lanes.iter_mut().filter(|l| l.is_none()) {
+        for (lane, loaded) in lanes.iter_mut().zip(&mut loaded) {
+            if lane.is_some() {
+                continue;
+            }
+            *loaded = false;
             for (job, (y0, observer)) in queue.by_ref() {
                 match Member::start(sys, y0, depths_m, max_steps, observer) {
                     Ok(member) => {
@@ -102,17 +113,22 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
         // One trial per lane; an idle lane repeats the first live lane's.
         let mut h = [0.0; AVX2_WIDTH];
         for l in 0..AVX2_WIDTH {
-            let lane = lanes[l]
+            let own = lanes[l].is_some();
+            let lane = lanes[if own { l } else { first_live }]
                 .as_ref()
-                .or(lanes[first_live].as_ref())
                 .expect("live");
             h[l] = lane.stepper.trial_size(lane.member.t_s, stop.max_time_s);
-            for i in 0..N {
-                y[i].0[l] = lane.member.y[i];
-                k[0][i].0[l] = lane.member.f[i];
+            if !loaded[l] {
+                for i in 0..N {
+                    y[i].0[l] = lane.member.y[i];
+                    k[0][i].0[l] = lane.member.f[i];
+                }
+                loaded[l] = own;
             }
         }
-        let (y1, err_ms) = trial_x4(sys, &y, &mut k, F64x4(h), rtol, atol, avx2);
+        let (err_ms, kink_at_ends) = trial_x4(sys, &y, &mut k, &mut y1, F64x4(h), rtol, atol, avx2);
+        // Lanes whose trial was accepted: their next step starts from its last stage.
+        let mut accepted = [false; AVX2_WIDTH];
         for (l, slot) in lanes.iter_mut().enumerate() {
             let Some(lane) = slot else { continue };
             occupancy.live_lane_trials += 1;
@@ -138,11 +154,16 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
                 *y1_i = lanes_y1_i.0[l];
             }
             let member = &mut lane.member;
+            let kink_at_end = KinkAtEnd::Given(kink_at_ends.map(|ends| KinkAtEnds {
+                computed: ends.computed.0[l],
+                projected: ends.projected.0[l],
+            }));
             let stopped = match lane.stepper.judge(
                 sys,
                 member.t_s,
                 &member.y,
                 &trial,
+                kink_at_end,
                 &mut member.stats,
                 complete_stages,
             ) {
@@ -152,12 +173,28 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
                     if member.crosses_a_depth(sys, &step.y1) {
                         complete_stages(lane.stepper.stages_mut());
                     }
-                    member.accept(sys, &lane.stepper, step, max_steps, stop)
+                    let stopped = member.accept(sys, &lane.stepper, step, max_steps, stop);
+                    if stopped.is_none() {
+                        // The accepted state as the member holds it (projected).
+                        for (y_i, member_y_i) in y.iter_mut().zip(&member.y) {
+                            y_i.0[l] = *member_y_i;
+                        }
+                        accepted[l] = true;
+                    }
+                    stopped
                 }
             };
             if let Some(reason) = stopped {
                 let lane = slot.take().expect("a live lane");
                 results[lane.job] = Some(lane.member.finish_observed(reason));
+            }
+        }
+        // f at the accepted state is the trial's last stage, as the member took it.
+        let accepted = Mask4::new(accepted);
+        if accepted.any() {
+            let [k0, .., k6] = &mut k;
+            for (k0_i, k6_i) in k0.iter_mut().zip(k6.iter()) {
+                *k0_i = F64x4::select(accepted, *k6_i, *k0_i);
             }
         }
     }
@@ -168,42 +205,54 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
     (outcomes, occupancy)
 }
 
-/// The four lanes' trial, compiled for AVX2 when the CPU has it.
+/// The four lanes' trial into `y1`, compiled for AVX2 when the CPU has it: the error's mean
+/// square and the kink function at the ends (computed here on all four lanes at once; one by
+/// one in each lane's step control it cost two right-hand sides' worth of scalar arithmetic per
+/// round).
 #[inline]
+#[allow(clippy::too_many_arguments)]
 fn trial_x4<const N: usize, S: OdeSystem<N>>(
     sys: &S,
     y: &[F64x4; N],
     k: &mut [[F64x4; N]; 7],
+    y1: &mut [F64x4; N],
     h: F64x4,
     rtol: f64,
     atol: f64,
     avx2: Option<Avx2>,
-) -> ([F64x4; N], F64x4) {
+) -> (F64x4, Option<KinkAtEnds<F64x4>>) {
     match avx2 {
         // SAFETY: an `Avx2` exists only when the CPU has AVX2.
-        Some(token) => unsafe { trial_x4_avx2(sys, y, k, h, rtol, atol, token) },
-        None => dopri_trial(|y, out| sys.rhs_x4(y, out, None), y, k, h, rtol, atol),
+        Some(token) => unsafe { trial_x4_avx2(sys, y, k, y1, h, rtol, atol, token) },
+        None => {
+            let err_ms = dopri_trial(|y, out| sys.rhs_x4(y, out, None), y, k, y1, h, rtol, atol);
+            (err_ms, sys.kink_at_trial_ends_x4(y1))
+        }
     }
 }
 
 /// # Safety
 /// The CPU must have AVX2 (the token says so).
 #[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
 unsafe fn trial_x4_avx2<const N: usize, S: OdeSystem<N>>(
     sys: &S,
     y: &[F64x4; N],
     k: &mut [[F64x4; N]; 7],
+    y1: &mut [F64x4; N],
     h: F64x4,
     rtol: f64,
     atol: f64,
     token: Avx2,
-) -> ([F64x4; N], F64x4) {
-    dopri_trial(
+) -> (F64x4, Option<KinkAtEnds<F64x4>>) {
+    let err_ms = dopri_trial(
         |y, out| sys.rhs_x4(y, out, Some(token)),
         y,
         k,
+        y1,
         h,
         rtol,
         atol,
-    )
+    );
+    (err_ms, sys.kink_at_trial_ends_x4(y1))
 }

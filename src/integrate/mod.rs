@@ -64,10 +64,36 @@ pub trait OdeSystem<const N: usize> {
     fn kink_function(&self, _y: &[f64; N]) -> Option<f64> {
         None
     }
+    /// For the lane stepper: the kink function at four trials' end states (component-major),
+    /// as computed and after [`Self::project`], each lane's bits; `None` when the system has no
+    /// kink. This default works lane by lane; a system with lane-generic forms runs them on all
+    /// four at once.
+    #[inline]
+    fn kink_at_trial_ends_x4(&self, y1: &[F64x4; N]) -> Option<KinkAtEnds<F64x4>> {
+        let mut ends = KinkAtEnds {
+            computed: F64x4::splat(0.0),
+            projected: F64x4::splat(0.0),
+        };
+        for l in 0..AVX2_WIDTH {
+            let mut y: [f64; N] = std::array::from_fn(|i| y1[i].0[l]);
+            ends.computed.0[l] = self.kink_function(&y)?;
+            self.project(&mut y);
+            ends.projected.0[l] = self.kink_function(&y)?;
+        }
+        Some(ends)
+    }
     /// Project a state back onto the system's manifold (e.g. a unit quaternion): applied to every
     /// accepted state when the settings ask for it, and to every interpolated crossing state.
     #[inline]
     fn project(&self, _y: &mut [f64; N]) {}
+}
+
+/// The kink function at a trial's end state, as the step computed it and after the projection
+/// (the kink check asks for the first, the next step's start is the second).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KinkAtEnds<L = f64> {
+    pub computed: L,
+    pub projected: L,
 }
 
 /// An accepted step: its size, the end state (projected) and the derivative the next step starts
@@ -320,18 +346,22 @@ fn combine<L: Lanes, const N: usize, const M: usize>(
     // computed, and it joins with one multiply and one add.
     let (c_last, k_last) = terms[M - 1];
     let h_last = h * L::splat(c_last);
-    let mut out = *y;
+    // Every component is written below, from y's: starting from a copy of y instead cost a
+    // `memcpy` call per stage on four lanes (416 bytes, ~64 instructions, a seventh of a
+    // trial's combinations).
+    let mut out = [L::splat(0.0); N];
     for_each_index::<N>(
         #[inline(always)]
         |i| {
+            let mut sum = y[i];
             if M > 1 {
                 let mut acc = L::splat(0.0);
                 for (c, k) in &terms[..M - 1] {
                     acc = acc + L::splat(*c) * k[i];
                 }
-                out[i] = out[i] + h * acc;
+                sum = sum + h * acc;
             }
-            out[i] = out[i] + h_last * k_last[i];
+            out[i] = sum + h_last * k_last[i];
         },
     );
     out

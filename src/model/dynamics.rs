@@ -10,7 +10,7 @@ use super::coefficients::{
 };
 use super::entry::EntryBody;
 use super::kernels::atan2_upper_lanes;
-use super::state::{rotation_matrix, velocity, State, OMEGA, POS, QUAT, STATE_LEN, VEL};
+use super::state::{velocity, State, OMEGA, POS, QUAT, STATE_LEN, VEL};
 use super::{
     AttackAngleConvention, BodyLength, LiftDirectionPastBroadside, ModelSwitches, OmegaMode,
     PressureCentreForces, ReferenceArea,
@@ -75,8 +75,8 @@ struct Loads<L> {
     buoyancy_torque_nm: V3<L>,
 }
 
-/// Body → earth rotation of the normalised quaternion of a state, by columns (the first is e):
-/// [`rotation_matrix`]'s entries, lane by lane.
+/// Body → earth rotation of the normalised quaternion of a state, by columns (the first is e),
+/// lane by lane (the right-hand side's and the broadside function's one rotation).
 #[derive(Debug, Clone, Copy)]
 struct Rotation<L> {
     cols: [V3<L>; 3],
@@ -85,7 +85,11 @@ struct Rotation<L> {
 impl<L: Lanes> Rotation<L> {
     #[inline(always)]
     fn of(y: &[L; STATE_LEN]) -> Self {
-        let (w, x, yq, z) = (y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
+        Self::of_quaternion([y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]])
+    }
+    /// Of the quaternion (w, x, y, z), not necessarily of unit length.
+    #[inline(always)]
+    fn of_quaternion([w, x, yq, z]: [L; 4]) -> Self {
         let n2 = w * w + x * x + yq * yq + z * z;
         let s = L::splat(2.0) / n2;
         let (xx, yy, zz) = (x * x * s, yq * yq * s, z * z * s);
@@ -275,13 +279,26 @@ impl Dynamics {
     /// the right-hand side has a kink there. `None` when that law is not in use.
     #[inline]
     pub fn broadside_function(&self, y: &State) -> Option<f64> {
+        let q = [y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]];
+        self.broadside_lanes(q, part(y, VEL))
+    }
+
+    /// [`Self::broadside_function`] lane by lane, of the quaternion (w, x, y, z) and the velocity:
+    /// e is the first column of [`Rotation::of`], the products in the order of the scalar form.
+    #[inline(always)]
+    pub fn broadside_lanes<L: Lanes>(&self, q: [L; 4], velocity: V3<L>) -> Option<L> {
         if !self.switches.hydrodynamic_forces
             || !matches!(self.switches.coefficients, CoefficientModel::Paper)
         {
             return None;
         }
-        let e = rotation_matrix(y).column(0).into_owned();
-        Some(e.dot(&(velocity(y) - self.water_velocity)))
+        let e = Rotation::of_quaternion(q).cols[0];
+        let water = V3::splat([
+            self.water_velocity.x,
+            self.water_velocity.y,
+            self.water_velocity.z,
+        ]);
+        Some(e.dot(velocity - water))
     }
 
     /// Forces, torques and coefficients at a state.

@@ -3,9 +3,9 @@
 //! kink, and the quaternion's renormalisation as the projection.
 
 use super::dynamics::Dynamics;
-use super::state::{normalise_quaternion, State, POS, STATE_LEN};
-use crate::integrate::OdeSystem;
-use crate::lanes::{Avx2, F64x4};
+use super::state::{normalise_quaternion, unit_quaternion_lanes, State, POS, QUAT, STATE_LEN, VEL};
+use crate::integrate::{KinkAtEnds, OdeSystem};
+use crate::lanes::{Avx2, F64x4, V3};
 
 impl OdeSystem<STATE_LEN> for Dynamics {
     #[inline]
@@ -32,6 +32,17 @@ impl OdeSystem<STATE_LEN> for Dynamics {
     #[inline]
     fn kink_function(&self, y: &State) -> Option<f64> {
         self.broadside_function(y)
+    }
+    /// The broadside function of the four ends and of their normalised quaternions, on all four
+    /// lanes at once (inlined into the lane trial, compiled for AVX2 with it).
+    #[inline(always)]
+    fn kink_at_trial_ends_x4(&self, y1: &[F64x4; STATE_LEN]) -> Option<KinkAtEnds<F64x4>> {
+        let q = [y1[QUAT], y1[QUAT + 1], y1[QUAT + 2], y1[QUAT + 3]];
+        let velocity = V3::new(y1[VEL], y1[VEL + 1], y1[VEL + 2]);
+        Some(KinkAtEnds {
+            computed: self.broadside_lanes(q, velocity)?,
+            projected: self.broadside_lanes(unit_quaternion_lanes(q), velocity)?,
+        })
     }
     #[inline]
     fn project(&self, y: &mut State) {

@@ -7,7 +7,9 @@
 //! rotates body-frame vectors into E, and the angular velocity in body components (axis 1 = e,
 //! tail → nose). A flat array keeps the integrators allocation-free.
 
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use crate::lanes::{LaneMask, Lanes};
 
 /// Number of state components.
 pub const STATE_LEN: usize = 13;
@@ -42,28 +44,6 @@ pub fn orientation(y: &State) -> UnitQuaternion<f64> {
     ))
 }
 
-/// Rotation matrix (body → earth) of the normalised quaternion of a state; its first column is e.
-#[inline(always)]
-pub fn rotation_matrix(y: &State) -> Matrix3<f64> {
-    let (w, x, yq, z) = (y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]);
-    let n2 = w * w + x * x + yq * yq + z * z;
-    let s = 2.0 / n2;
-    let (xx, yy, zz) = (x * x * s, yq * yq * s, z * z * s);
-    let (xy, xz, yz) = (x * yq * s, x * z * s, yq * z * s);
-    let (wx, wy, wz) = (w * x * s, w * yq * s, w * z * s);
-    Matrix3::new(
-        1.0 - yy - zz,
-        xy - wz,
-        xz + wy,
-        xy + wz,
-        1.0 - xx - zz,
-        yz - wx,
-        xz - wy,
-        yz + wx,
-        1.0 - xx - yy,
-    )
-}
-
 /// Assemble a state from its parts.
 pub fn make_state(
     pos: Vector3<f64>,
@@ -91,15 +71,20 @@ pub fn make_state(
 /// Rescale the quaternion part to unit length.
 #[inline]
 pub fn normalise_quaternion(y: &mut State) {
-    let n = (y[QUAT] * y[QUAT]
-        + y[QUAT + 1] * y[QUAT + 1]
-        + y[QUAT + 2] * y[QUAT + 2]
-        + y[QUAT + 3] * y[QUAT + 3])
-        .sqrt();
-    if n > 0.0 && n.is_finite() {
-        let inv = 1.0 / n;
-        for v in &mut y[QUAT..QUAT + 4] {
-            *v *= inv;
-        }
+    let q = unit_quaternion_lanes([y[QUAT], y[QUAT + 1], y[QUAT + 2], y[QUAT + 3]]);
+    y[QUAT..QUAT + 4].copy_from_slice(&q);
+}
+
+/// (w, x, y, z) rescaled to unit length, lane by lane; a zero or non-finite norm leaves the lane
+/// as it is. [`normalise_quaternion`] of one member, and the lane stepper's projection of four.
+#[inline(always)]
+pub fn unit_quaternion_lanes<L: Lanes>(q: [L; 4]) -> [L; 4] {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let scalable = n.gt(L::splat(0.0)).and(n.lt(L::splat(f64::INFINITY)));
+    let inv = L::splat(1.0) / n;
+    let mut out = q;
+    for v in &mut out {
+        *v = L::select(scalable, *v * inv, *v);
     }
+    out
 }

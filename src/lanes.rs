@@ -39,6 +39,7 @@ pub trait LaneMask: Copy {
 /// to each lane, so generic code gives each lane exactly the bits it gives a lone `f64`.
 pub trait Lanes:
     Copy
+    + 'static
     + Add<Output = Self>
     + Sub<Output = Self>
     + Mul<Output = Self>
@@ -63,6 +64,17 @@ pub trait Lanes:
     fn ne(self, o: Self) -> Self::Mask;
     /// `a` where the mask is set, else `b`.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+
+    /// The table `one` in every lane: `one` itself for one lane, `four` (the same constants, each
+    /// in all four lanes: [`splat4`]) for four, read from memory where the arithmetic uses it.
+    /// Write it [`lane_constants!`]. Why: LLVM materialises a splatted constant with a broadcast
+    /// instruction before each use (AVX2 has no broadcasting operand), so a polynomial's
+    /// coefficients cost one instruction each; from a table it cannot see into, each folds into
+    /// its multiply or add as a memory operand.
+    fn constants<const N: usize>(
+        one: &'static [f64; N],
+        four: &'static [F64x4; N],
+    ) -> &'static [Self; N];
 
     /// A scalar function applied lane by lane (libm, rare fallbacks).
     #[inline(always)]
@@ -142,6 +154,13 @@ impl LaneMask for bool {
 impl Lanes for f64 {
     type Mask = bool;
     const WIDTH: usize = 1;
+    #[inline(always)]
+    fn constants<const N: usize>(
+        one: &'static [f64; N],
+        _four: &'static [F64x4; N],
+    ) -> &'static [f64; N] {
+        one
+    }
     #[inline(always)]
     fn splat(x: f64) -> Self {
         x
@@ -331,6 +350,14 @@ impl Lanes for F64x4 {
     type Mask = Mask4;
     const WIDTH: usize = AVX2_WIDTH;
     #[inline(always)]
+    fn constants<const N: usize>(
+        _one: &'static [f64; N],
+        four: &'static [F64x4; N],
+    ) -> &'static [F64x4; N] {
+        // Opaque to the optimiser, so it loads the entries instead of rebuilding them.
+        std::hint::black_box(four)
+    }
+    #[inline(always)]
     fn splat(x: f64) -> Self {
         F64x4([x; AVX2_WIDTH])
     }
@@ -384,6 +411,29 @@ impl Lanes for F64x4 {
         ))
     }
 }
+
+/// Each constant of `c` in all four lanes, at compile time (the tables of [`lane_constants!`]).
+pub const fn splat4<const N: usize>(c: [f64; N]) -> [F64x4; N] {
+    let mut out = [F64x4([0.0; AVX2_WIDTH]); N];
+    let mut i = 0;
+    while i < N {
+        out[i] = F64x4([c[i]; AVX2_WIDTH]);
+        i += 1;
+    }
+    out
+}
+
+/// `lane_constants!(L, TABLE)`: the constant array `TABLE` (`[f64; N]`) in every lane of `L`,
+/// through [`Lanes::constants`], its four-lane form built at compile time.
+macro_rules! lane_constants {
+    ($lanes:ty, $table:expr) => {
+        <$lanes as $crate::lanes::Lanes>::constants(
+            &$table,
+            &const { $crate::lanes::splat4($table) },
+        )
+    };
+}
+pub(crate) use lane_constants;
 
 /// Each constant of `c` in every lane (a loop: `array::map` is not always inlined).
 #[inline(always)]

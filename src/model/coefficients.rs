@@ -9,7 +9,7 @@ use super::kernels::{
     exp_lanes, sin_pi_lanes, PiecewiseSine, POW_0_2, POW_0_7, POW_1_8, SIN_2PI_POW_0_7,
     SIN_PI_POW_1_8,
 };
-use crate::lanes::{LaneMask, Lanes};
+use crate::lanes::{lane_constants, LaneMask, Lanes};
 
 /// Constants of the paper's eq 8 (C_d).
 pub const CD_BASE: f64 = 0.02;
@@ -99,14 +99,20 @@ pub fn theta2(alpha: f64) -> f64 {
 /// θ1/π = (2α/π)^1.8: the sine takes it as it is (sin θ1 = `sin_pi(θ1/π)`).
 #[inline(always)]
 fn theta1_over_pi<L: Lanes>(alpha: L) -> L {
-    POW_1_8.pow_lanes((alpha * L::splat(FRAC_2_PI)).max(L::splat(0.0)))
+    POW_1_8.pow_lanes_with(
+        (alpha * L::splat(FRAC_2_PI)).max(L::splat(0.0)),
+        lane_constants!(L, POW_1_8.mantissa_poly),
+    )
 }
 
 /// θ2/π = 2 (2α/π − 1)^0.7.
 #[inline(always)]
 fn theta2_over_pi<L: Lanes>(alpha: L) -> L {
     L::splat(2.0)
-        * POW_0_7.pow_lanes((alpha * L::splat(FRAC_2_PI) - L::splat(1.0)).max(L::splat(0.0)))
+        * POW_0_7.pow_lanes_with(
+            (alpha * L::splat(FRAC_2_PI) - L::splat(1.0)).max(L::splat(0.0)),
+            lane_constants!(L, POW_0_7.mantissa_poly),
+        )
 }
 
 /// sin θ1 = sin(π (2α/π)^1.8), by the fused kernel where it has a piece (2α/π ∈ [2⁻¹⁰, 1)),
@@ -245,7 +251,7 @@ pub fn paper_coefficient_terms<L: Lanes>(
     omega: L,
     p: &CoefficientParams,
 ) -> CoefficientTerms<L> {
-    let q_r_02 = POW_0_2.pow_lanes(q_r);
+    let q_r_02 = POW_0_2.pow_lanes_with(q_r, lane_constants!(L, POW_0_2.mantissa_poly));
     let sin_2a = L::splat(2.0) * sin_a * cos_a;
     let spinning = omega.ne(L::splat(0.0));
     let omega_term = L::branch(

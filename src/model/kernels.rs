@@ -28,7 +28,7 @@
 //! the double nearest 1.8, which is not 9/5; the kernels follow the paper's exponents.) The
 //! unit tests hold them to `powf`, `sin` and `atan2`.
 
-use crate::lanes::{splat_array, LaneMask, Lanes};
+use crate::lanes::{lane_constants, splat_array, LaneMask, Lanes};
 
 include!("kernel_tables.rs");
 
@@ -73,6 +73,13 @@ impl<const N: usize, const DEN: usize> RationalPower<N, DEN> {
     /// integer work), the polynomial on all lanes at once, `powf` for the lanes it is for.
     #[inline(always)]
     pub fn pow_lanes<L: Lanes>(&self, x: L) -> L {
+        self.pow_lanes_with(x, &splat_array(&self.mantissa_poly))
+    }
+
+    /// [`Self::pow_lanes`] with the mantissa polynomial given in lanes (`lane_constants!` of
+    /// `mantissa_poly`: a table in memory rather than constants rebuilt before each use).
+    #[inline(always)]
+    pub fn pow_lanes_with<L: Lanes>(&self, x: L, mantissa_poly: &[L; N]) -> L {
         // x = m · 2^e with m ∈ [1, 2); numerator · e = DEN · k + j, so
         // x^(numerator/DEN) = m^(numerator/DEN) · 2^(j/DEN) · 2^k.
         let fast = L::Mask::from_fn(
@@ -95,7 +102,7 @@ impl<const N: usize, const DEN: usize> RationalPower<N, DEN> {
         L::patch(
             fast,
             #[inline(always)]
-            || estrin(&splat_array(&self.mantissa_poly), m - L::splat(1.5)) * fraction * scale,
+            || estrin(mantissa_poly, m - L::splat(1.5)) * fraction * scale,
             |i| x.lane(i).powf(exponent),
         )
     }
@@ -120,7 +127,7 @@ pub fn sin_pi_lanes<L: Lanes>(y: L) -> L {
             let y1 = L::select(past_one, y - L::splat(1.0), y);
             let sign = L::select(past_one, L::splat(-1.0), L::splat(1.0));
             let v = L::select(y1.gt(L::splat(0.5)), L::splat(1.0) - y1, y1);
-            sign * v * estrin(&splat_array(&SIN_PI_OVER_V), v * v)
+            sign * v * estrin(lane_constants!(L, SIN_PI_OVER_V), v * v)
         },
         |i| (std::f64::consts::PI * y.lane(i)).sin(),
     )
@@ -151,7 +158,7 @@ pub fn atan2_upper_lanes<L: Lanes>(y: L, y_sq: L, x: L) -> L {
         || {
             let w = num / den;
             let z = L::select(steep, ax / y, y / ax);
-            let base = z * estrin(&splat_array(&ATAN_OVER_Z), w - L::splat(0.5));
+            let base = z * estrin(lane_constants!(L, ATAN_OVER_Z), w - L::splat(0.5));
             let forward = x.ge(L::splat(0.0));
             let shallow = L::select(forward, base, L::splat(std::f64::consts::PI) - base);
             let half_pi = L::splat(std::f64::consts::FRAC_PI_2);
@@ -301,7 +308,7 @@ pub fn exp_lanes<L: Lanes>(x: L) -> L {
                     )
                 },
             );
-            estrin(&splat_array(&EXP_TAYLOR), r) * scale
+            estrin(lane_constants!(L, EXP_TAYLOR), r) * scale
         },
         |i| x.lane(i).exp(),
     )
@@ -330,9 +337,17 @@ fn estrin<L: Lanes, const N: usize>(c: &[L; N], t: L) -> L {
             "estrin takes 1 to 32 coefficients"
         )
     };
-    let mut a = *c;
-    let mut len = N;
-    let mut power = t;
+    // The first level reads the coefficients where they are (a table in memory, for four lanes:
+    // `Lanes::constants`); the rest work on its results.
+    let mut a = [L::splat(0.0); N];
+    for i in 0..N / 2 {
+        a[i] = c[2 * i] + t * c[2 * i + 1];
+    }
+    if N % 2 == 1 {
+        a[N / 2] = c[N - 1];
+    }
+    let mut len = N / 2 + N % 2;
+    let mut power = t * t;
     macro_rules! level {
         () => {
             if len > 1 {
@@ -348,8 +363,7 @@ fn estrin<L: Lanes, const N: usize>(c: &[L; N], t: L) -> L {
             }
         };
     }
-    // ESTRIN_LEVELS of them.
-    level!();
+    // ESTRIN_LEVELS of them, the first above.
     level!();
     level!();
     level!();

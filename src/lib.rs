@@ -11,6 +11,7 @@ pub mod catalog;
 pub mod clearance_cli;
 pub mod cli;
 pub mod config;
+pub mod elementary;
 pub mod integrate;
 pub mod integrity;
 pub mod lanes;

@@ -4,9 +4,10 @@
 use super::dense::DopriDense;
 use super::events::kink_in_step;
 use super::{
-    combine, for_each_index, IntegratorSettings, KinkAtEnds, OdeSystem, Step, StepStats, Stepper,
-    StopReason,
+    combine_into, for_each_index, IntegratorSettings, KinkAtEnds, OdeSystem, Step, StepStats,
+    Stepper, StopReason,
 };
+use crate::elementary::{exp, ln_lanes};
 use crate::lanes::Lanes;
 
 const A21: f64 = 1.0 / 5.0;
@@ -72,9 +73,13 @@ const MAX_GROWTH_AFTER_REJECTION: f64 = 1.0;
 /// The factor a trial with a non-finite error shrinks by.
 const NON_FINITE_FACTOR: f64 = 0.1;
 
+/// A rejected trial's factor is err^(−1/5) (1/(q + 1) for the 4th-order error estimate).
+const REJECTION_EXPONENT: f64 = 0.2;
+
 /// One Dormand-Prince trial: the 5th-order solution and the mean square of the scaled error
 /// (≤ 1 accepts; its square root is Hairer's RMS error norm, which the controller never needs:
-/// the next step's size waits for it, so it skips the square root).
+/// the next step's size waits for it, so it skips the square root), and ln of that norm for the
+/// controller ([`ln_error_lanes`], computed with the trial: on four lanes at once).
 /// Its stages stay in the caller's [`DopriStages`], where the next step and the dense output
 /// read them: a trial moves no stage.
 #[derive(Debug, Clone, Copy)]
@@ -83,15 +88,26 @@ pub struct DopriStep<const N: usize> {
     pub h_s: f64,
     pub y1: [f64; N],
     pub error_mean_square: f64,
+    pub ln_error: f64,
 }
 
-/// Where the step control takes the kink function at a trial's end from.
+/// ln err = ½ ln(mean square), the mean square floored at (1e-10)² as in Hairer's DOPRI5, lane
+/// by lane: what the PI controller takes of a trial, by the crate's own `ln` so that the scalar
+/// and the lane stepper share its bits (libm's `ln` and `exp` per lane were a tenth of the lane
+/// driver).
+#[inline(always)]
+pub(crate) fn ln_error_lanes<L: Lanes>(error_mean_square: L) -> L {
+    L::splat(0.5) * ln_lanes(error_mean_square.max(L::splat(ERR_MEAN_SQUARE_FLOOR)))
+}
+
+/// What the lane stepper evaluated of one lane's trial together with the other lanes', for the
+/// step control to take instead of evaluating it (the scalar stepper passes none).
 #[derive(Debug, Clone, Copy)]
-pub(crate) enum KinkAtEnd {
-    /// Evaluated by [`Dopri5::judge`] where it needs it (one member).
-    Evaluate,
-    /// Already evaluated, with the trials of the other lanes (`None`: the system has no kink).
-    Given(Option<KinkAtEnds>),
+pub(crate) struct LaneTerms {
+    /// The kink function at the trial's end (`None`: the system has no kink).
+    pub kink: Option<KinkAtEnds>,
+    /// e^([`PiController::exponent_lanes`]): the step-size factor before safety and clamping.
+    pub factor_exp: f64,
 }
 
 /// The seven stage derivatives of a DP5(4) step: `[0]` = f(y) (given; FSAL from the step
@@ -139,7 +155,7 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
     atol: f64,
 ) -> DopriStep<N> {
     let mut y1 = [0.0; N];
-    let error_mean_square = dopri_trial(
+    let (error_mean_square, ln_error) = dopri_trial(
         |y, out: &mut [f64; N]| *out = sys.rhs(y),
         y,
         k,
@@ -152,12 +168,14 @@ pub fn dopri_step<const N: usize, S: OdeSystem<N>>(
         h_s: h,
         y1,
         error_mean_square,
+        ln_error,
     }
 }
 
 /// [`dopri_step`] lane by lane, over any right-hand side of the lane type: the 5th-order
 /// solution of each lane into `y1` (written in place: returned, four lanes' solution was one
-/// more `memcpy` call) and the error's mean square of each lane. One member is `L = f64`.
+/// more `memcpy` call), the error's mean square of each lane and its [`ln_error_lanes`]. One
+/// member is `L = f64`.
 #[inline(always)]
 pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
     rhs: impl Fn(&[L; N], &mut [L; N]),
@@ -167,20 +185,24 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
     h: L,
     rtol: f64,
     atol: f64,
-) -> L {
-    let stage = combine(y, h, [(A21, &k[0])]);
+) -> (L, L) {
+    // One buffer for the five inner stages' arguments.
+    let mut stage = [L::splat(0.0); N];
+    combine_into(&mut stage, y, h, [(A21, &k[0])]);
     rhs(&stage, &mut k[1]);
-    let stage = combine(y, h, [(A31, &k[0]), (A32, &k[1])]);
+    combine_into(&mut stage, y, h, [(A31, &k[0]), (A32, &k[1])]);
     rhs(&stage, &mut k[2]);
-    let stage = combine(y, h, [(A41, &k[0]), (A42, &k[1]), (A43, &k[2])]);
+    combine_into(&mut stage, y, h, [(A41, &k[0]), (A42, &k[1]), (A43, &k[2])]);
     rhs(&stage, &mut k[3]);
-    let stage = combine(
+    combine_into(
+        &mut stage,
         y,
         h,
         [(A51, &k[0]), (A52, &k[1]), (A53, &k[2]), (A54, &k[3])],
     );
     rhs(&stage, &mut k[4]);
-    let stage = combine(
+    combine_into(
+        &mut stage,
         y,
         h,
         [
@@ -192,7 +214,8 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
         ],
     );
     rhs(&stage, &mut k[5]);
-    *y1 = combine(
+    combine_into(
+        y1,
         y,
         h,
         [
@@ -230,7 +253,8 @@ pub(crate) fn dopri_trial<L: Lanes, const N: usize>(
             squares[i] = scaled * scaled;
         },
     );
-    tree_sum(&squares) * c(1.0 / N as f64)
+    let error_mean_square = tree_sum(&squares) * c(1.0 / N as f64);
+    (error_mean_square, ln_error_lanes(error_mean_square))
 }
 
 /// The PI step-size controller (Gustafsson; Hairer & Wanner II.4), on the mean square of the
@@ -256,26 +280,48 @@ impl PiController {
         }
     }
 
-    /// The factor on the step size after an accepted trial with error mean square `err_ms`
-    /// (≤ 1), growing at most by `growth_cap`; remembers the error for the next.
+    /// ln of the last accepted error, floored.
     #[inline]
-    pub fn accepted(&mut self, err_ms: f64, growth_cap: f64) -> f64 {
-        // err^(−α) · err_prev^β through logarithms: one ln and one exp per step;
-        // ln err = ½ ln(mean square), floored at ln 1e-10 as in Hairer's DOPRI5.
-        let ln_err = 0.5 * err_ms.max(ERR_MEAN_SQUARE_FLOOR).ln();
-        let factor = (self.safety * (self.beta * self.ln_err_prev - self.alpha * ln_err).exp())
-            .clamp(MIN_FACTOR, growth_cap);
+    pub(crate) fn ln_err_prev(&self) -> f64 {
+        self.ln_err_prev
+    }
+
+    /// The step-size factor's logarithm before safety and clamping, lane by lane, for a trial
+    /// with error mean square `err_ms` and [`ln_error_lanes`] `ln_err`: err^(−α) · err_prev^β
+    /// where the trial is accepted (mean square ≤ 1), err^(−1/5) where it is not. The scalar
+    /// stepper takes e^ of it one member at a time, the lane stepper on four at once, by the
+    /// same `exp`.
+    #[inline(always)]
+    pub(crate) fn exponent_lanes<L: Lanes>(&self, ln_err_prev: L, err_ms: L, ln_err: L) -> L {
+        L::select(
+            err_ms.le(L::splat(1.0)),
+            L::splat(self.beta) * ln_err_prev - L::splat(self.alpha) * ln_err,
+            L::splat(-REJECTION_EXPONENT) * ln_err,
+        )
+    }
+
+    /// e^[`Self::exponent_lanes`] for one member.
+    #[inline]
+    pub fn factor_exp(&self, err_ms: f64, ln_err: f64) -> f64 {
+        exp(self.exponent_lanes(self.ln_err_prev, err_ms, ln_err))
+    }
+
+    /// The factor on the step size after an accepted trial whose error has the logarithm
+    /// `ln_err` ([`ln_error_lanes`]) and `factor_exp` = [`Self::factor_exp`], growing at most
+    /// by `growth_cap`; remembers the error for the next.
+    #[inline]
+    pub fn accepted(&mut self, ln_err: f64, factor_exp: f64, growth_cap: f64) -> f64 {
+        let factor = (self.safety * factor_exp).clamp(MIN_FACTOR, growth_cap);
         self.ln_err_prev = ln_err.max(LN_ERR_PREV_FLOOR);
         factor
     }
 
     /// The factor on the step size after a rejected trial with error mean square `err_ms`
-    /// (> 1, or not finite).
+    /// (> 1, or not finite) and `factor_exp` = [`Self::factor_exp`].
     #[inline]
-    pub fn rejected(&self, err_ms: f64) -> f64 {
+    pub fn rejected(&self, err_ms: f64, factor_exp: f64) -> f64 {
         if err_ms.is_finite() {
-            // err^(−1/5) = (mean square)^(−1/10).
-            (self.safety * err_ms.powf(-0.1)).clamp(MIN_FACTOR, 1.0)
+            (self.safety * factor_exp).clamp(MIN_FACTOR, 1.0)
         } else {
             NON_FINITE_FACTOR
         }
@@ -330,6 +376,13 @@ impl<const N: usize> Dopri5<N> {
         }
     }
 
+    /// Its step-size controller (the lane stepper evaluates the controller's exponential of four
+    /// lanes at once).
+    #[inline]
+    pub(crate) fn controller(&self) -> &PiController {
+        &self.controller
+    }
+
     /// The size of the next trial from `t_s` (none goes past `t_end_s`).
     #[inline]
     pub(crate) fn trial_size(&self, t_s: f64, t_end_s: f64) -> f64 {
@@ -349,7 +402,8 @@ impl<const N: usize> Dopri5<N> {
     /// again (with the next size set). Counts the trial's right-hand sides and any rejection.
     /// `self.stages[6]` must hold the trial's last stage; `complete_stages` fills the others
     /// where the caller left them out, and runs only when the kink check needs the dense output.
-    /// `kink_at_end` says where the kink function at the trial's end comes from. The scalar
+    /// `lane_terms` holds what the lane stepper evaluated for the trial (the kink function at its
+    /// end, the controller's exponential); without them they are evaluated here. The scalar
     /// stepper and the lane stepper both decide through this, so a member's steps do not depend
     /// on which ran it.
     #[inline]
@@ -360,7 +414,7 @@ impl<const N: usize> Dopri5<N> {
         t_s: f64,
         y: &[f64; N],
         trial: &DopriStep<N>,
-        kink_at_end: KinkAtEnd,
+        lane_terms: Option<LaneTerms>,
         stats: &mut StepStats,
         complete_stages: impl FnOnce(&mut DopriStages<N>),
     ) -> Option<Result<Step<N>, StopReason>> {
@@ -369,9 +423,9 @@ impl<const N: usize> Dopri5<N> {
         // The mean square of the scaled error: ≤ 1 exactly when the RMS norm is.
         let err_ms = trial.error_mean_square;
         if let Some(kink_step_s) = self.kink_step_s.filter(|_| err_ms.is_finite()) {
-            let g1 = match kink_at_end {
-                KinkAtEnd::Evaluate => sys.kink_function(&trial.y1),
-                KinkAtEnd::Given(ends) => ends.map(|e| e.computed),
+            let g1 = match lane_terms {
+                None => sys.kink_function(&trial.y1),
+                Some(terms) => terms.kink.map(|e| e.computed),
             };
             if let Some(h_redo) =
                 self.kink_redo(sys, t_s, y, trial, g1, kink_step_s, complete_stages)
@@ -382,9 +436,13 @@ impl<const N: usize> Dopri5<N> {
                 return None;
             }
         }
+        let factor_exp = match lane_terms {
+            None => self.controller.factor_exp(err_ms, trial.ln_error),
+            Some(terms) => terms.factor_exp,
+        };
         if !err_ms.is_finite() || err_ms > 1.0 {
             stats.rejected += 1;
-            self.h_s = h_s * self.controller.rejected(err_ms);
+            self.h_s = h_s * self.controller.rejected(err_ms, factor_exp);
             self.last_rejected = true;
             if self.h_s < self.min_step_s {
                 return Some(Err(if err_ms.is_finite() {
@@ -400,7 +458,9 @@ impl<const N: usize> Dopri5<N> {
         } else {
             MAX_GROWTH
         };
-        let factor = self.controller.accepted(err_ms, growth_cap);
+        let factor = self
+            .controller
+            .accepted(trial.ln_error, factor_exp, growth_cap);
         self.h_s = (h_s * factor).min(self.max_step_s);
         if let Some(t_kink) = self.kink_at_s {
             let since = t_s + h_s - t_kink;
@@ -417,9 +477,9 @@ impl<const N: usize> Dopri5<N> {
             sys.project(&mut y1);
         }
         if self.kink_g.is_some() {
-            self.kink_g = match kink_at_end {
-                KinkAtEnd::Evaluate => sys.kink_function(&y1),
-                KinkAtEnd::Given(ends) => ends.map(|e| {
+            self.kink_g = match lane_terms {
+                None => sys.kink_function(&y1),
+                Some(terms) => terms.kink.map(|e| {
                     if self.project {
                         e.projected
                     } else {
@@ -497,7 +557,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
             self.stages[0] = *f;
             let trial = dopri_step(sys, y, &mut self.stages, h_s, self.rtol, self.atol);
             // The trial filled every stage.
-            let verdict = self.judge(sys, t_s, y, &trial, KinkAtEnd::Evaluate, stats, |_| ());
+            let verdict = self.judge(sys, t_s, y, &trial, None, stats, |_| ());
             if let Some(verdict) = verdict {
                 return verdict;
             }
@@ -519,7 +579,8 @@ mod tests {
         let mut c = PiController::new(0.9, 0.04);
         // First step, error 1e-6 (mean square 1e-12), with the previous error starting at the
         // floor 1e-4: 0.9 · (1e-4)^0.04 · (1e-6)^−0.17 = 0.9 · 10^(−0.16 + 1.02) = 0.9 · 10^0.86.
-        let first = c.accepted(1e-12, MAX_GROWTH);
+        let ln_err = ln_error_lanes(1e-12);
+        let first = c.accepted(ln_err, c.factor_exp(1e-12, ln_err), MAX_GROWTH);
         assert!(
             (first - 0.9 * 7.244_359_600_749_901).abs() < 1e-12,
             "{first}"
@@ -527,7 +588,8 @@ mod tests {
         // Second step, error 1e-2 (mean square 1e-4). The previous error, 1e-6, is below the
         // floor, so it counts as 1e-4: 0.9 · 10^(−0.16 + 0.34) = 0.9 · 10^0.18. (Without the
         // floor: 0.9 · 10^(−0.24 + 0.34) = 0.9 · 10^0.1 = 1.1331.)
-        let second = c.accepted(1e-4, MAX_GROWTH);
+        let ln_err = ln_error_lanes(1e-4);
+        let second = c.accepted(ln_err, c.factor_exp(1e-4, ln_err), MAX_GROWTH);
         assert!(
             (second - 0.9 * 1.513_561_248_436_208_2).abs() < 1e-12,
             "{second}"

@@ -12,11 +12,12 @@
 //! refilled from the queue at once; only when the queue is empty do lanes idle (they then
 //! recompute a live lane's trial, whose result is dropped).
 
-use super::dopri5::{dopri_trial, Dopri5, DopriStages, DopriStep, KinkAtEnd};
+use super::dopri5::{dopri_trial, Dopri5, DopriStages, DopriStep, LaneTerms, PiController};
 use super::{
     IntegrationOutcome, IntegratorSettings, KinkAtEnds, Member, OdeSystem, StepObserver,
     StopSettings,
 };
+use crate::elementary::exp_lanes;
 use crate::lanes::{Avx2, F64x4, LaneMask, Lanes, Mask4, AVX2_WIDTH};
 
 /// Occupancy of the lanes over one lane integration: how many trial rounds ran and how many lane
@@ -112,12 +113,14 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
         occupancy.rounds += 1;
         // One trial per lane; an idle lane repeats the first live lane's.
         let mut h = [0.0; AVX2_WIDTH];
+        let mut ln_err_prev = [0.0; AVX2_WIDTH];
         for l in 0..AVX2_WIDTH {
             let own = lanes[l].is_some();
             let lane = lanes[if own { l } else { first_live }]
                 .as_ref()
                 .expect("live");
             h[l] = lane.stepper.trial_size(lane.member.t_s, stop.max_time_s);
+            ln_err_prev[l] = lane.stepper.controller().ln_err_prev();
             if !loaded[l] {
                 for i in 0..N {
                     y[i].0[l] = lane.member.y[i];
@@ -126,7 +129,18 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
                 loaded[l] = own;
             }
         }
-        let (err_ms, kink_at_ends) = trial_x4(sys, &y, &mut k, &mut y1, F64x4(h), rtol, atol, avx2);
+        let setup = TrialSetup {
+            h: F64x4(h),
+            ln_err_prev: F64x4(ln_err_prev),
+            controller: lanes[first_live]
+                .as_ref()
+                .expect("live")
+                .stepper
+                .controller(),
+            rtol,
+            atol,
+        };
+        let lanes_trial = trial_x4(sys, &y, &mut k, &mut y1, &setup, avx2);
         // Lanes whose trial was accepted: their next step starts from its last stage.
         let mut accepted = [false; AVX2_WIDTH];
         for (l, slot) in lanes.iter_mut().enumerate() {
@@ -148,22 +162,26 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
             let mut trial = DopriStep {
                 h_s: h[l],
                 y1: [0.0; N],
-                error_mean_square: err_ms.0[l],
+                error_mean_square: lanes_trial.err_ms.0[l],
+                ln_error: lanes_trial.ln_err.0[l],
             };
             for (y1_i, lanes_y1_i) in trial.y1.iter_mut().zip(&y1) {
                 *y1_i = lanes_y1_i.0[l];
             }
             let member = &mut lane.member;
-            let kink_at_end = KinkAtEnd::Given(kink_at_ends.map(|ends| KinkAtEnds {
-                computed: ends.computed.0[l],
-                projected: ends.projected.0[l],
-            }));
+            let lane_terms = LaneTerms {
+                kink: lanes_trial.kink.map(|ends| KinkAtEnds {
+                    computed: ends.computed.0[l],
+                    projected: ends.projected.0[l],
+                }),
+                factor_exp: lanes_trial.factor_exp.0[l],
+            };
             let stopped = match lane.stepper.judge(
                 sys,
                 member.t_s,
                 &member.y,
                 &trial,
-                kink_at_end,
+                Some(lane_terms),
                 &mut member.stats,
                 complete_stages,
             ) {
@@ -205,54 +223,85 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
     (outcomes, occupancy)
 }
 
-/// The four lanes' trial into `y1`, compiled for AVX2 when the CPU has it: the error's mean
-/// square and the kink function at the ends (computed here on all four lanes at once; one by
-/// one in each lane's step control it cost two right-hand sides' worth of scalar arithmetic per
-/// round).
+/// Four lanes' trial as their step control takes it.
+struct LaneTrial {
+    err_ms: F64x4,
+    ln_err: F64x4,
+    /// e^(the controller's exponent), per lane ([`PiController::exponent_lanes`]).
+    factor_exp: F64x4,
+    kink: Option<KinkAtEnds<F64x4>>,
+}
+
+/// What a round's trial starts from besides the lanes' states and stages.
+struct TrialSetup<'a> {
+    h: F64x4,
+    /// Each lane's controller memory.
+    ln_err_prev: F64x4,
+    /// Any lane's controller: every member has the same settings, so the same exponents.
+    controller: &'a PiController,
+    rtol: f64,
+    atol: f64,
+}
+
+/// The four lanes' trial into `y1`, compiled for AVX2 when the CPU has it.
 #[inline]
-#[allow(clippy::too_many_arguments)]
 fn trial_x4<const N: usize, S: OdeSystem<N>>(
     sys: &S,
     y: &[F64x4; N],
     k: &mut [[F64x4; N]; 7],
     y1: &mut [F64x4; N],
-    h: F64x4,
-    rtol: f64,
-    atol: f64,
+    setup: &TrialSetup<'_>,
     avx2: Option<Avx2>,
-) -> (F64x4, Option<KinkAtEnds<F64x4>>) {
+) -> LaneTrial {
     match avx2 {
         // SAFETY: an `Avx2` exists only when the CPU has AVX2.
-        Some(token) => unsafe { trial_x4_avx2(sys, y, k, y1, h, rtol, atol, token) },
-        None => {
-            let err_ms = dopri_trial(|y, out| sys.rhs_x4(y, out, None), y, k, y1, h, rtol, atol);
-            (err_ms, sys.kink_at_trial_ends_x4(y1))
-        }
+        Some(token) => unsafe { trial_x4_avx2(sys, y, k, y1, setup, token) },
+        None => lane_trial(sys, y, k, y1, setup, None),
     }
 }
 
 /// # Safety
 /// The CPU must have AVX2 (the token says so).
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
 unsafe fn trial_x4_avx2<const N: usize, S: OdeSystem<N>>(
     sys: &S,
     y: &[F64x4; N],
     k: &mut [[F64x4; N]; 7],
     y1: &mut [F64x4; N],
-    h: F64x4,
-    rtol: f64,
-    atol: f64,
+    setup: &TrialSetup<'_>,
     token: Avx2,
-) -> (F64x4, Option<KinkAtEnds<F64x4>>) {
-    let err_ms = dopri_trial(
-        |y, out| sys.rhs_x4(y, out, Some(token)),
+) -> LaneTrial {
+    lane_trial(sys, y, k, y1, setup, Some(token))
+}
+
+/// The trial, and what each lane's step control would otherwise evaluate one lane at a time:
+/// the controller's exponential and the kink function at the ends (scalar, per lane, they
+/// cost a tenth of a round).
+#[inline(always)]
+fn lane_trial<const N: usize, S: OdeSystem<N>>(
+    sys: &S,
+    y: &[F64x4; N],
+    k: &mut [[F64x4; N]; 7],
+    y1: &mut [F64x4; N],
+    setup: &TrialSetup<'_>,
+    avx2: Option<Avx2>,
+) -> LaneTrial {
+    let (err_ms, ln_err) = dopri_trial(
+        |y, out| sys.rhs_x4(y, out, avx2),
         y,
         k,
         y1,
-        h,
-        rtol,
-        atol,
+        setup.h,
+        setup.rtol,
+        setup.atol,
     );
-    (err_ms, sys.kink_at_trial_ends_x4(y1))
+    let exponent = setup
+        .controller
+        .exponent_lanes(setup.ln_err_prev, err_ms, ln_err);
+    LaneTrial {
+        err_ms,
+        ln_err,
+        factor_exp: exp_lanes(exponent),
+        kink: sys.kink_at_trial_ends_x4(y1),
+    }
 }

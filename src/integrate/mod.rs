@@ -342,14 +342,24 @@ fn combine<L: Lanes, const N: usize, const M: usize>(
     h: L,
     terms: [(f64, &[L; N]); M],
 ) -> [L; N] {
+    let mut out = [L::splat(0.0); N];
+    combine_into(&mut out, y, h, terms);
+    out
+}
+
+/// [`combine`] written into `out`: on four lanes a returned array may be built in one place and
+/// copied to where it is used (a `memcpy` call of 416 bytes).
+#[inline(always)]
+fn combine_into<L: Lanes, const N: usize, const M: usize>(
+    out: &mut [L; N],
+    y: &[L; N],
+    h: L,
+    terms: [(f64, &[L; N]); M],
+) {
     // The last stage is the one just computed: everything else is summed while it is being
     // computed, and it joins with one multiply and one add.
     let (c_last, k_last) = terms[M - 1];
     let h_last = h * L::splat(c_last);
-    // Every component is written below, from y's: starting from a copy of y instead cost a
-    // `memcpy` call per stage on four lanes (416 bytes, ~64 instructions, a seventh of a
-    // trial's combinations).
-    let mut out = [L::splat(0.0); N];
     for_each_index::<N>(
         #[inline(always)]
         |i| {
@@ -364,7 +374,6 @@ fn combine<L: Lanes, const N: usize, const M: usize>(
             out[i] = sum + h_last * k_last[i];
         },
     );
-    out
 }
 
 /// `f(i)` for i = 0, 1, …, N − 1 in order, four indices per loop turn. LLVM leaves the four-lane

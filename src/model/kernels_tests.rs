@@ -1,4 +1,4 @@
-//! Tests of the kernels: against libm (exp, powf, atan2, sin) and exact powers, the piecewise
+//! Tests of the kernels: against libm (exp, ln, powf, atan2, sin) and exact powers, the piecewise
 //! sines' coverage, four lanes against one, Estrin against Horner.
 
 use super::*;
@@ -27,6 +27,43 @@ fn log_spread(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> {
 const ROUNDING_1_8: f64 = 4.440892098500626e-17;
 const ROUNDING_0_7: f64 = 4.440892098500626e-17;
 const ROUNDING_0_2: f64 = 1.1102230246251565e-17;
+
+#[test]
+fn ln_agrees_with_libm_and_its_stated_accuracy() {
+    // Against libm (within 1 of exact) from the least normal to the largest double, densely over
+    // the errors' mean squares the step-size controller sees (1e-20 to 1e3) and around 1, where
+    // ln x ≈ x − 1 must keep its relative accuracy.
+    let mut worst = 0.0f64;
+    let n = 200_000;
+    for i in 0..=n {
+        let u = i as f64 / n as f64;
+        for x in [
+            (f64::MIN_POSITIVE.ln() + (f64::MAX.ln() - f64::MIN_POSITIVE.ln()) * u).exp(),
+            (1e-20f64.ln() + (1e3f64.ln() - 1e-20f64.ln()) * u).exp(),
+            1.0 + 1e-3 * (u - 0.5),
+            std::f64::consts::SQRT_2 * (1.0 + 1e-6 * (u - 0.5)),
+        ] {
+            let x = x.min(f64::MAX);
+            worst = worst.max(rel_eps(ln(x), x.ln()));
+        }
+    }
+    assert!(worst <= 3.0, "worst {worst} × 2⁻⁵² against libm");
+    // Exact values: ln 1 = 0; ln 2^k = k ln 2 to within the last bit of the two-part ln 2.
+    assert_eq!(ln(1.0), 0.0);
+    for k in [-1022, -500, -1, 1, 2, 52, 1023] {
+        let x = 2f64.powi(k);
+        assert!(
+            rel_eps(ln(x), k as f64 * std::f64::consts::LN_2) <= 1.0,
+            "k = {k}"
+        );
+    }
+    // Outside the normal range: libm's values.
+    for x in [0.0, 1e-310, f64::INFINITY] {
+        assert_eq!(ln(x).to_bits(), x.ln().to_bits(), "x = {x}");
+    }
+    assert!(ln(-1.0).is_nan());
+    assert!(ln(f64::NAN).is_nan());
+}
 
 #[test]
 fn exp_agrees_with_libm_and_its_stated_accuracy() {
@@ -100,12 +137,13 @@ fn four_lanes_give_each_lane_its_scalar_bits_whatever_its_lane_mates() {
         let at = |l: usize| inputs[(offset + l * 7) % n];
         let x = F64x4(std::array::from_fn(at));
         let y = F64x4(std::array::from_fn(|l| at(l).abs()));
-        let lanes: [(&str, F64x4, fn(f64) -> f64); 6] = [
+        let lanes: [(&str, F64x4, fn(f64) -> f64); 7] = [
             ("x^0.2", POW_0_2.pow_lanes(y), |v| POW_0_2.pow(v.abs())),
             ("x^1.8", POW_1_8.pow_lanes(y), |v| POW_1_8.pow(v.abs())),
             ("x^0.7", POW_0_7.pow_lanes(y), |v| POW_0_7.pow(v.abs())),
             ("sin πy", sin_pi_lanes(x), sin_pi),
             ("exp", exp_lanes(-x), |v| exp(-v)),
+            ("ln", ln_lanes(y), |v| ln(v.abs())),
             ("atan2", atan2_upper_lanes(y, y * y, x), |v| {
                 atan2_upper(v.abs(), v * v, v)
             }),

@@ -14,8 +14,9 @@
 //! about forty lines; `std::arch` intrinsics would add `unsafe` to every operation for the same
 //! instructions.
 //!
-//! Per-lane work that SIMD has no instruction for (the kernels' table lookups, libm's `exp` and
-//! the rare fallbacks) goes through [`Lanes::from_fn`] and [`Lanes::lane`], which is exact.
+//! Per-lane work that SIMD has no instruction for here (the kernels' table lookups, the exponent
+//! bits of `exp`, `ln` and the powers, the rare libm fallbacks) goes through [`Lanes::from_fn`]
+//! and [`Lanes::lane`], which is exact.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 

@@ -171,8 +171,8 @@ pub fn integrate_entry(
     }
 }
 
-/// Jobs per thread the lane path aims for: more than one, so that threads finishing early take
-/// more work.
+/// Chunks of jobs per thread the lane path aims for when there are several threads: more than
+/// one, so that threads finishing early take more work.
 const LANE_CHUNKS_PER_THREAD: usize = 4;
 /// Largest chunk of jobs one lane integration takes.
 const MAX_LANE_CHUNK: usize = 256;
@@ -431,12 +431,18 @@ pub fn run_in_current_pool(pipeline: &Pipeline, options: &RunOptions) -> RunResu
         } else {
             // Chunks of jobs, each integrated four at a time with refills: enough chunks for
             // every thread to take several (the last ones balance the load), each long enough
-            // to keep its lanes full. A member's result is the same in any chunk and lane.
-            let chunk = shared
-                .jobs
-                .len()
-                .div_ceil(rayon::current_num_threads() * LANE_CHUNKS_PER_THREAD)
-                .clamp(lanes, MAX_LANE_CHUNK);
+            // to keep its lanes full, none above the largest; on one thread no more than that
+            // takes, since every chunk ends in rounds with idle lanes. A member's result is the
+            // same in any chunk and lane.
+            let threads = rayon::current_num_threads();
+            let per_thread = if threads > 1 {
+                LANE_CHUNKS_PER_THREAD
+            } else {
+                1
+            };
+            let jobs = shared.jobs.len();
+            let n_chunks = (threads * per_thread).max(jobs.div_ceil(MAX_LANE_CHUNK));
+            let chunk = jobs.div_ceil(n_chunks).max(lanes);
             let chunks: Vec<_> = shared
                 .jobs
                 .par_chunks(chunk)

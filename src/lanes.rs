@@ -561,6 +561,77 @@ impl Avx2 {
     }
 }
 
+/// Each lane's values, member-major: `out[l][i] = v[i].0[l]` (four members' states out of the
+/// component-major lanes). Exact: it moves bits. With AVX2 each four components are one 4×4
+/// transpose in registers (two unpacks and two permutes per pair of rows, `std::arch`: LLVM
+/// keeps a plain transpose as a load and a store per value, ~2.5 instructions each with the
+/// addressing); without, value by value.
+#[inline]
+pub fn members_from_lanes<const N: usize>(
+    v: &[F64x4; N],
+    out: [&mut [f64; N]; AVX2_WIDTH],
+    avx2: Option<Avx2>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2.is_some() {
+        // SAFETY: an `Avx2` exists only when the CPU has AVX2.
+        unsafe { members_from_lanes_avx2(v, out) };
+        return;
+    }
+    let _ = avx2;
+    let mut out = out;
+    for (i, vi) in v.iter().enumerate() {
+        for (o, x) in out.iter_mut().zip(vi.0) {
+            o[i] = x;
+        }
+    }
+}
+
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn members_from_lanes_avx2<const N: usize>(
+    v: &[F64x4; N],
+    mut out: [&mut [f64; N]; AVX2_WIDTH],
+) {
+    use std::arch::x86_64::{
+        _mm256_load_pd, _mm256_permute2f128_pd, _mm256_storeu_pd, _mm256_unpackhi_pd,
+        _mm256_unpacklo_pd,
+    };
+    let mut i = 0;
+    while i + AVX2_WIDTH <= N {
+        // SAFETY: `F64x4` is four f64 aligned to 32 bytes; each store writes out[l][i..i + 4],
+        // inside the array since i + 4 ≤ N.
+        unsafe {
+            let a = _mm256_load_pd(v[i].0.as_ptr());
+            let b = _mm256_load_pd(v[i + 1].0.as_ptr());
+            let c = _mm256_load_pd(v[i + 2].0.as_ptr());
+            let d = _mm256_load_pd(v[i + 3].0.as_ptr());
+            // [a0 b0 a2 b2], [a1 b1 a3 b3], [c0 d0 c2 d2], [c1 d1 c3 d3].
+            let (ab_even, ab_odd) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+            let (cd_even, cd_odd) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d));
+            // Low halves together: lanes 0 and 1; high halves: lanes 2 and 3.
+            let lanes = [
+                _mm256_permute2f128_pd::<0x20>(ab_even, cd_even),
+                _mm256_permute2f128_pd::<0x20>(ab_odd, cd_odd),
+                _mm256_permute2f128_pd::<0x31>(ab_even, cd_even),
+                _mm256_permute2f128_pd::<0x31>(ab_odd, cd_odd),
+            ];
+            for (o, lane) in out.iter_mut().zip(lanes) {
+                _mm256_storeu_pd(o[i..i + AVX2_WIDTH].as_mut_ptr(), lane);
+            }
+        }
+        i += AVX2_WIDTH;
+    }
+    while i < N {
+        for (o, x) in out.iter_mut().zip(v[i].0) {
+            o[i] = x;
+        }
+        i += 1;
+    }
+}
+
 /// `[integrator] lanes`: how many members one stepper advances at once. Written `"auto"`, `1` or
 /// `4` in a pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

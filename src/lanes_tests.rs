@@ -131,3 +131,38 @@ fn lane_settings_parse_and_resolve() {
         "lanes = \"auto\""
     );
 }
+
+#[test]
+fn members_come_out_of_the_lanes_value_for_value() {
+    // Every width from one component to past three full 4×4 blocks, so the tail after the
+    // blocks is covered too; distinct values (with a NaN payload and a signed zero, which a
+    // move must keep bit for bit) so that a swapped lane or component shows.
+    fn check<const N: usize>(avx2: Option<Avx2>) {
+        let value = |i: usize, l: usize| match (i, l) {
+            (0, 1) => -0.0,
+            (2, 3) => f64::from_bits(0x7ff8_0000_0000_0123),
+            _ => (100 * i + l) as f64 + 0.25,
+        };
+        let v: [F64x4; N] = std::array::from_fn(|i| F64x4(std::array::from_fn(|l| value(i, l))));
+        let mut out = [[7.0; N]; AVX2_WIDTH];
+        members_from_lanes(&v, out.each_mut(), avx2);
+        for (l, member) in out.iter().enumerate() {
+            for (i, x) in member.iter().enumerate() {
+                assert_eq!(
+                    x.to_bits(),
+                    value(i, l).to_bits(),
+                    "N = {N}, lane {l}, component {i}"
+                );
+            }
+        }
+    }
+    for avx2 in [None, Avx2::detect()] {
+        check::<1>(avx2);
+        check::<3>(avx2);
+        check::<4>(avx2);
+        check::<5>(avx2);
+        check::<8>(avx2);
+        check::<13>(avx2);
+        check::<16>(avx2);
+    }
+}

@@ -18,7 +18,7 @@ use super::{
     StopSettings,
 };
 use crate::elementary::exp_lanes;
-use crate::lanes::{Avx2, F64x4, LaneMask, Lanes, Mask4, AVX2_WIDTH};
+use crate::lanes::{members_from_lanes, Avx2, F64x4, LaneMask, Lanes, Mask4, AVX2_WIDTH};
 
 /// Occupancy of the lanes over one lane integration: how many trial rounds ran and how many lane
 /// trials of them belonged to a live member (the rest were idle lanes at the end of the queue).
@@ -80,6 +80,14 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
     let mut y = [F64x4([0.0; AVX2_WIDTH]); N];
     let mut k = [[F64x4([0.0; AVX2_WIDTH]); N]; 7];
     let mut y1 = [F64x4([0.0; AVX2_WIDTH]); N];
+    // Each lane's trial out of the lanes, and where an idle lane's last stage goes.
+    let mut trials = [DopriStep {
+        h_s: 0.0,
+        y1: [0.0; N],
+        error_mean_square: 0.0,
+        ln_error: 0.0,
+    }; AVX2_WIDTH];
+    let mut idle_stages = [[0.0; N]; AVX2_WIDTH];
     // Whether a lane's `y` and `k[0]` hold its member's state and derivative. They stay there
     // between rounds (a rejected trial leaves both, an accepted one is written back below), so
     // only a lane that takes a new member, or idles, loads them from a member: loading all four
@@ -141,17 +149,22 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
             atol,
         };
         let lanes_trial = trial_x4(sys, &y, &mut k, &mut y1, &setup, avx2);
+        // Each lane's y1, and its last stage into its step control: it always needs that one
+        // (the next step's f); the others only for a dense output (a kink or a depth plane
+        // inside the step), so they are copied out of the lanes only then.
+        members_from_lanes(&y1, trials.each_mut().map(|t| &mut t.y1), avx2);
+        let mut last_stages = idle_stages.each_mut();
+        for (to, slot) in last_stages.iter_mut().zip(lanes.iter_mut()) {
+            if let Some(lane) = slot {
+                *to = &mut lane.stepper.stages_mut()[6];
+            }
+        }
+        members_from_lanes(&k[6], last_stages, avx2);
         // Lanes whose trial was accepted: their next step starts from its last stage.
         let mut accepted = [false; AVX2_WIDTH];
         for (l, slot) in lanes.iter_mut().enumerate() {
             let Some(lane) = slot else { continue };
             occupancy.live_lane_trials += 1;
-            // The step control always needs the last stage (the next step's f); the others only
-            // for a dense output (a kink or a depth plane inside the step), so they are copied
-            // out of the lanes only then.
-            for (stage, lanes_stage) in lane.stepper.stages_mut()[6].iter_mut().zip(&k[6]) {
-                *stage = lanes_stage.0[l];
-            }
             let complete_stages = |stages: &mut DopriStages<N>| {
                 for (stage, lane_stage) in stages[..6].iter_mut().zip(&k) {
                     for i in 0..N {
@@ -159,15 +172,10 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
                     }
                 }
             };
-            let mut trial = DopriStep {
-                h_s: h[l],
-                y1: [0.0; N],
-                error_mean_square: lanes_trial.err_ms.0[l],
-                ln_error: lanes_trial.ln_err.0[l],
-            };
-            for (y1_i, lanes_y1_i) in trial.y1.iter_mut().zip(&y1) {
-                *y1_i = lanes_y1_i.0[l];
-            }
+            let trial = &mut trials[l];
+            trial.h_s = h[l];
+            trial.error_mean_square = lanes_trial.err_ms.0[l];
+            trial.ln_error = lanes_trial.ln_err.0[l];
             let member = &mut lane.member;
             let lane_terms = LaneTerms {
                 kink: lanes_trial.kink.map(|ends| KinkAtEnds {
@@ -180,7 +188,7 @@ pub fn integrate_dp54_lanes_on<const N: usize, S: OdeSystem<N>, O: StepObserver<
                 sys,
                 member.t_s,
                 &member.y,
-                &trial,
+                trial,
                 Some(lane_terms),
                 &mut member.stats,
                 complete_stages,

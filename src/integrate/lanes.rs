@@ -3,14 +3,17 @@
 //!
 //! Every trial round computes one trial for each live lane with the lane right-hand side
 //! ([`OdeSystem::rhs_x4`]) and the lane form of the trial ([`dopri_trial`]), the same IEEE
-//! operations in the same order as one member's trial. Each lane's result and last stage then go
+//! operations in the same order as one member's trial, and with it, on all four lanes, what the
+//! step control would otherwise evaluate lane by lane (the controller's ln err and e^(exponent),
+//! the kink function at the end: [`LaneTerms`]). Each lane's result and last stage then go
 //! to that member's own [`Dopri5`] step control ([`Dopri5::judge`]) and, when accepted, to its
 //! [`Member`]: the scalar driver's code, lane by lane. So a member's bits do not depend on its
 //! lane, its lane-mates, or whether it ran here at all. The other six stages stay in the lanes
 //! unless a dense output needs them (a kink or a depth plane inside the step): copying all seven
-//! out for every lane trial was half of the driver's instructions. A lane whose member stops is
-//! refilled from the queue at once; only when the queue is empty do lanes idle (they then
-//! recompute a live lane's trial, whose result is dropped).
+//! out for every lane trial was half of the driver's instructions; a lane's state and derivative
+//! stay in the lanes between its trials (loaded from a member only on a refill). A lane whose
+//! member stops is refilled from the queue at once; only when the queue is empty do lanes idle
+//! (they then recompute a live lane's trial, whose result is dropped).
 
 use super::dopri5::{dopri_trial, Dopri5, DopriStages, DopriStep, LaneTerms, PiController};
 use super::{

@@ -32,7 +32,7 @@ const EXP_TAYLOR: [f64; 14] = [
 ];
 /// ln 2 in two parts (Cody & Waite): the high part has 32 significant bits, so k · it is exact
 /// for every |k| < 2^20, and r = x − k ln 2 loses nothing to cancellation.
-const LN_2_HI: f64 = 0.693_147_180_369_123_816_49;
+const LN_2_HI: f64 = 0.693_147_180_369_123_8;
 const LN_2_LO: f64 = 1.908_214_929_270_587_7e-10;
 /// 1.5 · 2^52: adding it rounds a double of magnitude < 2^51 to an integer (to nearest, ties to
 /// even) held in the sum's low mantissa bits.

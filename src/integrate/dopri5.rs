@@ -597,6 +597,21 @@ mod tests {
     }
 
     #[test]
+    fn a_rejected_trial_shrinks_by_the_fifth_root_of_its_error() {
+        // Mean square 4 (RMS error 2): 0.9 · 2^(−1/5) = 0.9 · 0.870 550 563 296 124 = 0.7835;
+        // mean square 1e6 (error 1000): 0.9 · 1000^(−0.2) = 0.9 · 0.251 = 0.226, above the
+        // floor 0.2; 1e10 (error 1e5): 0.9 · 0.1 = 0.09, floored to 0.2; NaN: the fixed 0.1.
+        let c = PiController::new(0.9, 0.04);
+        let rejected =
+            |err_ms: f64| c.rejected(err_ms, c.factor_exp(err_ms, ln_error_lanes(err_ms)));
+        assert!((rejected(4.0) - 0.9 * 0.870_550_563_296_124).abs() < 1e-14);
+        assert!((rejected(1e6) - 0.9 * 0.251_188_643_150_958).abs() < 1e-14);
+        assert_eq!(rejected(1e10), MIN_FACTOR);
+        assert_eq!(rejected(f64::NAN), NON_FINITE_FACTOR);
+        assert_eq!(rejected(f64::INFINITY), NON_FINITE_FACTOR);
+    }
+
+    #[test]
     fn the_balanced_sum_adds_every_term() {
         let v: [f64; 13] = std::array::from_fn(|i| (i + 1) as f64);
         assert_eq!(tree_sum(&v), 91.0);

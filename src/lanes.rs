@@ -12,7 +12,9 @@
 //! compile-time target features (a build for the baseline x86-64 CPU would never use AVX2), and
 //! `pulp` dispatches at run time too but brings its own type and operation set for what is here
 //! about forty lines; `std::arch` intrinsics would add `unsafe` to every operation for the same
-//! instructions.
+//! instructions. The one place that does use them is [`members_from_lanes`], the 4×4 transpose
+//! that hands lane results back to members: LLVM does not find that shuffle from element-wise
+//! code, and it moves bits without arithmetic, so it cannot change a result.
 //!
 //! Per-lane work that SIMD has no instruction for here (the kernels' table lookups, the exponent
 //! bits of `exp`, `ln` and the powers, the rare libm fallbacks) goes through [`Lanes::from_fn`]

@@ -422,7 +422,8 @@ mod tests {
 
     #[test]
     fn bad_flags_are_named() {
-        let cases: Vec<(&str, Box<dyn Fn(&mut ClearanceRequest)>)> = vec![
+        type Spoil = Box<dyn Fn(&mut ClearanceRequest)>;
+        let cases: Vec<(&str, Spoil)> = vec![
             (
                 "--body",
                 Box::new(|r: &mut ClearanceRequest| r.body = "mk85".into()),

@@ -122,7 +122,7 @@ pub(super) fn resolve(
         model: file.model.clone(),
         integrator: file.integrator.clone(),
         stopping: file.stopping.clone(),
-        statistics: file.statistics.clone(),
+        statistics: file.statistics,
         wind_slope_relation: file.ensemble.wind_slope_relation,
         outputs,
         sweep: file.sweep.as_ref().map(sweep_settings),

@@ -137,7 +137,8 @@ fn four_lanes_give_each_lane_its_scalar_bits_whatever_its_lane_mates() {
         let at = |l: usize| inputs[(offset + l * 7) % n];
         let x = F64x4(std::array::from_fn(at));
         let y = F64x4(std::array::from_fn(|l| at(l).abs()));
-        let lanes: [(&str, F64x4, fn(f64) -> f64); 7] = [
+        type Case = (&'static str, F64x4, fn(f64) -> f64);
+        let lanes: [Case; 7] = [
             ("x^0.2", POW_0_2.pow_lanes(y), |v| POW_0_2.pow(v.abs())),
             ("x^1.8", POW_1_8.pow_lanes(y), |v| POW_1_8.pow(v.abs())),
             ("x^0.7", POW_0_7.pow_lanes(y), |v| POW_0_7.pow(v.abs())),

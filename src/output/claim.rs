@@ -142,6 +142,9 @@ fn refuse_foreign(root: &Path, force: bool) -> Result<bool, OutputError> {
     }
 }
 
+/// Reads a shard label (`K-of-N`) out of a file or directory name, if the name is one.
+type LabelOf = fn(&str) -> Option<&str>;
+
 /// The shard counts of the runs whose files are already in `root`, each with one file that shows
 /// it: shard manifests (`manifests/shard-K-of-N.json`), drift and members partitions
 /// (`shard=K-of-N/`) and MCAP files (`*.shard-K-of-N.mcap`). Hidden temporaries do not count.
@@ -149,7 +152,7 @@ pub fn recorded_shard_counts(
     root: &Path,
 ) -> Result<std::collections::BTreeMap<u32, String>, OutputError> {
     let mut counts = std::collections::BTreeMap::new();
-    let places: [(&str, fn(&str) -> Option<&str>); 4] = [
+    let places: [(&str, LabelOf); 4] = [
         (MANIFEST_DIR, layout::label_of_shard_manifest),
         (layout::DRIFT_DATASET, layout::partition_of_dir),
         (layout::MEMBERS_DATASET, layout::partition_of_dir),

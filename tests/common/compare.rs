@@ -119,10 +119,13 @@ pub fn assert_same_products_and_rows(want: &Path, got: &Path, what: &str) {
     }
 }
 
+/// (case, topic) → sorted (log time, data).
+pub type MessagesByTopic = BTreeMap<(String, String), Vec<(u64, Vec<u8>)>>;
+
 /// The messages of every MCAP file of a run: (case, topic) → sorted (log time, data). `/run` is
 /// left out (it describes its own file: shard and members); [`run_info_by_case`] covers it.
-pub fn mcap_messages(out: &Path) -> BTreeMap<(String, String), Vec<(u64, Vec<u8>)>> {
-    let mut by_topic: BTreeMap<(String, String), Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+pub fn mcap_messages(out: &Path) -> MessagesByTopic {
+    let mut by_topic = MessagesByTopic::new();
     for (case, bytes) in mcap_files(out) {
         for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
             let m = m.expect("a readable message");

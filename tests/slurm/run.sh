@@ -6,8 +6,9 @@
 # 1. WORK/clean: deploy/slurm/submit.sh PIPELINE --shards 3 --cpus 1; every task and the stats job
 #    complete. Then the same command again: every task skips itself, every file keeps its checksum.
 # 2. WORK/retry: the same, but shard 1's wavestrike process is killed (SIGKILL) while it writes
-#    its MCAP files. The task fails, the stats job is cancelled (--kill-on-invalid-dep=yes), not
-#    stranded. The documented retry, submit.sh ... --indices 1, completes the run.
+#    its MCAP files (as it creates the first: a preloaded library, kill-at-mcap-temp.c). The
+#    task fails, the stats job is cancelled (--kill-on-invalid-dep=yes), not stranded. The
+#    documented retry, submit.sh ... --indices 1, completes the run.
 # The Rust test compares both directories with a single-process run. The daemons are stopped by
 # PID on every exit (trap). Every wait is bounded.
 set -euo pipefail
@@ -86,27 +87,18 @@ if ! diff "$work/clean.sha256" "$work/clean-resubmitted.sha256" >&2; then
 fi
 
 # 2. Shard 1's process is killed mid-run; the documented retry completes the run.
+# It kills itself (kill-at-mcap-temp.c, preloaded) the moment it has created its first MCAP
+# temporary: deterministic, where polling for the temporary from outside raced the writer.
+shim="$work/kill-at-mcap-temp.so"
+cc -shared -fPIC -o "$shim" "$here/kill-at-mcap-temp.c" -ldl
 killer="$work/kill-shard-1-once"
 cat >"$killer" <<EOF
 #!/usr/bin/env bash
-# Shard 1's first attempt: start wavestrike, SIGKILL it once its MCAP sink has a file open.
+# Shard 1's first attempt runs wavestrike with the kill preloaded; every other run is plain.
 set -u
-out="$work/retry"
 if [ "\${SLURM_ARRAY_TASK_ID:-}" = 1 ] && [ ! -e "$work/killed-once" ]; then
   touch "$work/killed-once"
-  "$real_bin" "\$@" &
-  pid=\$!
-  for _ in \$(seq 1 6000); do
-    if compgen -G "\$out/mcap/.*.shard-00001-of-00003.mcap.*.tmp" >/dev/null; then
-      kill -KILL "\$pid"
-      echo "killed wavestrike (pid \$pid) while it wrote \$(compgen -G "\$out/mcap/.*.shard-00001-of-00003.mcap.*.tmp" | head -1)" >&2
-      break
-    fi
-    kill -0 "\$pid" 2>/dev/null || break
-    sleep 0.01
-  done
-  wait "\$pid"
-  exit \$?
+  LD_PRELOAD="$shim" exec "$real_bin" "\$@"
 fi
 exec "$real_bin" "\$@"
 EOF
@@ -114,12 +106,16 @@ chmod +x "$killer"
 export WAVESTRIKE_BIN="$killer"
 read -r array stats < <(submit_run "$pipeline" "$work/retry" --shards 3 --cpus 1)
 wait_jobs "$job_timeout_s" "$array" "$stats"
-expect_states "$array" "COMPLETED FAILED COMPLETED"
-expect_states "$stats" "CANCELLED"
 grep -h "killed wavestrike" "$work/logs/wavestrike-${array}_1.log" >&2 || {
   echo "slurm-test: shard 1's process was not killed mid-run" >&2
   exit 1
 }
+expect_states "$array" "COMPLETED FAILED COMPLETED"
+expect_states "$stats" "CANCELLED"
+if ! compgen -G "$work/retry/mcap/.*.shard-00001-of-00003.mcap.*.tmp" >/dev/null; then
+  echo "slurm-test: shard 1 was killed, but not while it wrote its MCAP files" >&2
+  exit 1
+fi
 if [ -e "$work/retry/manifests/shard-00001-of-00003.json" ]; then
   echo "slurm-test: shard 1 finished before it was killed" >&2
   exit 1

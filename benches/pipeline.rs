@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Bencher, Criterion, Throughput};
 use wavestrike::config::Pipeline;
-use wavestrike::lanes::LaneSetting;
+use wavestrike::integrate::settings::LaneSetting;
 use wavestrike::output::{write_run, OutputDir};
 use wavestrike::pipeline::{case_ensemble, run, RunOptions};
 use wavestrike::sinks::mcap;

@@ -122,7 +122,7 @@ pub struct RunArgs {
     /// Members each DP5(4) stepper advances at once: auto (4 where the CPU has AVX2, else 1),
     /// 1 or 4; overrides `[integrator] lanes`. Results do not depend on it.
     #[arg(long, value_name = "auto|1|4")]
-    pub lanes: Option<crate::lanes::LaneSetting>,
+    pub lanes: Option<crate::integrate::settings::LaneSetting>,
     /// This process's shard (0-based); falls back to SLURM_ARRAY_TASK_ID, JOB_COMPLETION_INDEX,
     /// AWS_BATCH_JOB_ARRAY_INDEX or BATCH_TASK_INDEX.
     #[arg(long, value_parser = shard_index)]

@@ -1,5 +1,5 @@
-//! Tests of the lane types: each operation is the scalar one lane by lane, masks, branches, patches
-//! and the `lanes` setting.
+//! Tests of the lane types: each operation is the scalar one lane by lane, masks, branches and
+//! patches.
 
 use super::*;
 
@@ -100,36 +100,6 @@ fn a_patch_calls_the_fallback_only_for_the_lanes_that_need_it() {
     assert_eq!(calls.get(), 2);
     assert_eq!(f64::patch(false, || 1.0, |_| 5.0), 5.0);
     assert_eq!(f64::patch(true, || 1.0, |_| 5.0), 1.0);
-}
-
-#[test]
-fn lane_settings_parse_and_resolve() {
-    assert_eq!("auto".parse::<LaneSetting>(), Ok(LaneSetting::Auto));
-    assert_eq!("1".parse::<LaneSetting>(), Ok(LaneSetting::Width(1)));
-    assert_eq!("4".parse::<LaneSetting>(), Ok(LaneSetting::Width(4)));
-    assert!("2".parse::<LaneSetting>().is_err());
-    assert!("eight".parse::<LaneSetting>().is_err());
-    assert_eq!(LaneSetting::Width(1).resolve(), 1);
-    assert_eq!(LaneSetting::Width(4).resolve(), 4);
-    let auto = LaneSetting::Auto.resolve();
-    assert_eq!(auto == 4, Avx2::detect().is_some());
-    #[derive(Deserialize, Serialize)]
-    struct T {
-        lanes: LaneSetting,
-    }
-    let t: T = toml::from_str("lanes = \"auto\"").unwrap();
-    assert_eq!(t.lanes, LaneSetting::Auto);
-    let t: T = toml::from_str("lanes = 4").unwrap();
-    assert_eq!(t.lanes, LaneSetting::Width(4));
-    assert!(toml::from_str::<T>("lanes = \"fast\"").is_err());
-    assert_eq!(
-        toml::to_string(&T {
-            lanes: LaneSetting::Auto
-        })
-        .unwrap()
-        .trim(),
-        "lanes = \"auto\""
-    );
 }
 
 #[test]

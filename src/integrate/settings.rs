@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::lanes::LaneSetting;
+use crate::lanes::{Avx2, AVX2_WIDTH};
 
 /// Which integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -134,5 +134,144 @@ pub struct StopSettings {
 impl Default for StopSettings {
     fn default() -> Self {
         toml::from_str("").expect("empty stopping table takes every default")
+    }
+}
+
+/// `[integrator] lanes`: how many members one stepper advances at once. Written `"auto"`, `1` or
+/// `4` in a pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LaneSetting {
+    /// 4 where the CPU has AVX2, else 1 (the default).
+    #[default]
+    Auto,
+    /// Exactly this many: 1 (the scalar stepper) or 4 (the lane stepper, with AVX2 where the
+    /// CPU has it and the same arithmetic without it where it does not).
+    Width(u8),
+}
+
+impl Serialize for LaneSetting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            LaneSetting::Auto => s.serialize_str("auto"),
+            LaneSetting::Width(w) => s.serialize_u8(*w),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for LaneSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = LaneSetting;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"auto\", 1 or 4")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<LaneSetting, E> {
+                if v == "auto" {
+                    Ok(LaneSetting::Auto)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<LaneSetting, E> {
+                u8::try_from(v)
+                    .ok()
+                    .map(LaneSetting::Width)
+                    .filter(|s| s.is_valid())
+                    .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<LaneSetting, E> {
+                self.visit_i64(i64::try_from(v).unwrap_or(i64::MAX))
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
+
+/// The widths `lanes` may force.
+pub const ALLOWED_WIDTHS: [u8; 2] = [1, AVX2_WIDTH as u8];
+
+impl LaneSetting {
+    /// The number of members per stepper this setting gives on this CPU.
+    pub fn resolve(self) -> usize {
+        match self {
+            LaneSetting::Auto => {
+                if Avx2::detect().is_some() {
+                    AVX2_WIDTH
+                } else {
+                    1
+                }
+            }
+            LaneSetting::Width(w) => w as usize,
+        }
+    }
+    /// Whether the width is one the steppers have.
+    pub fn is_valid(self) -> bool {
+        match self {
+            LaneSetting::Auto => true,
+            LaneSetting::Width(w) => ALLOWED_WIDTHS.contains(&w),
+        }
+    }
+}
+
+impl std::fmt::Display for LaneSetting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LaneSetting::Auto => f.write_str("auto"),
+            LaneSetting::Width(w) => write!(f, "{w}"),
+        }
+    }
+}
+
+impl std::str::FromStr for LaneSetting {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let setting = match s {
+            "auto" => LaneSetting::Auto,
+            _ => LaneSetting::Width(
+                s.parse()
+                    .map_err(|_| format!("expected auto, 1 or 4, got {s:?}"))?,
+            ),
+        };
+        if setting.is_valid() {
+            Ok(setting)
+        } else {
+            Err(format!("expected auto, 1 or 4, got {s}"))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_settings_parse_and_resolve() {
+        assert_eq!("auto".parse::<LaneSetting>(), Ok(LaneSetting::Auto));
+        assert_eq!("1".parse::<LaneSetting>(), Ok(LaneSetting::Width(1)));
+        assert_eq!("4".parse::<LaneSetting>(), Ok(LaneSetting::Width(4)));
+        assert!("2".parse::<LaneSetting>().is_err());
+        assert!("eight".parse::<LaneSetting>().is_err());
+        assert_eq!(LaneSetting::Width(1).resolve(), 1);
+        assert_eq!(LaneSetting::Width(4).resolve(), 4);
+        let auto = LaneSetting::Auto.resolve();
+        assert_eq!(auto == 4, Avx2::detect().is_some());
+        #[derive(Deserialize, Serialize)]
+        struct T {
+            lanes: LaneSetting,
+        }
+        let t: T = toml::from_str("lanes = \"auto\"").unwrap();
+        assert_eq!(t.lanes, LaneSetting::Auto);
+        let t: T = toml::from_str("lanes = 4").unwrap();
+        assert_eq!(t.lanes, LaneSetting::Width(4));
+        assert!(toml::from_str::<T>("lanes = \"fast\"").is_err());
+        assert_eq!(
+            toml::to_string(&T {
+                lanes: LaneSetting::Auto
+            })
+            .unwrap()
+            .trim(),
+            "lanes = \"auto\""
+        );
     }
 }
